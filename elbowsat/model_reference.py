@@ -44,18 +44,36 @@ class ReferenceMaps(NamedTuple):
         """
         return self.B @ eta_dot
 
-    def step(self, eta: NDArray[np.float64], delta: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
-        r"""η after one period of (16) with δ held, by the linearly implicit Euler step.
+    def step(
+        self,
+        eta: NDArray[np.float64],
+        delta: NDArray[np.float64],
+        dt: float,
+        delta_gain: NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float64]:
+        r"""η after one period of (16), by the linearly implicit Euler step.
 
-        .. math:: (I - \Delta t\,B)\,\eta_{k+1} = \eta_k + \Delta t\,A\,\delta_k,
-                  \quad\text{i.e.}\quad (D_0 + \Delta t(C_0 + K))\,\eta_{k+1} = D_0\eta_k + \Delta t\,\Psi_0\delta_k
+        The deficit at the end of the period may depend on η there, δ⁺ = δ + G η⁺ (``delta_gain`` G,
+        0 by default: δ held). The step solves
 
+        .. math:: (I - \Delta t\,B - \Delta t\,A G)\,\eta_{k+1} = \eta_k + \Delta t\,A\,\delta_k
+
+        which for G = 0 is :math:`(D_0 + \Delta t(C_0 + K))\,\eta_{k+1} = D_0\eta_k + \Delta t\,\Psi_0\delta_k`.
         Unlike forward Euler it is stable for every period: the modes of −D0⁻¹(C0 + K) reach a few
         thousand s⁻¹ on Panda in fast saturated motion, where forward Euler at 1 ms diverges.
         A singular system (non-finite maps) gives NaN, which the controller's next sample reports.
+
+        Args:
+            eta: η at the start of the period, shape (nv,).
+            delta: Deficit δ of (17) (its part that does not depend on η⁺), in N·m, shape (nv,).
+            dt: Period in s.
+            delta_gain: G = ∂δ⁺/∂η⁺, shape (nv, nv), or None for 0.
         """
+        system = np.eye(eta.size) - dt * self.B
+        if delta_gain is not None:
+            system -= dt * (self.A @ delta_gain)
         try:
-            return np.asarray(np.linalg.solve(np.eye(eta.size) - dt * self.B, eta + dt * (self.A @ delta)), dtype=float)
+            return np.asarray(np.linalg.solve(system, eta + dt * (self.A @ delta)), dtype=float)
         except np.linalg.LinAlgError:  # only for absurd states (non-finite maps); the next sample reports it
             return np.full(eta.size, np.nan)
 

@@ -124,9 +124,25 @@ class HandController:
         eta_dot = np.linalg.solve(D0, -(C0 + np.diag(self.K)) @ self.eta + self.Psi0 * delta)
         self.eta_ddot = (eta_dot - self.eta_dot) / self.dt
         self.eta_dot = eta_dot
-        # (16) over the period by the linearly implicit Euler step: (D0 + dt(C0 + K)) η⁺ = D0 η + dt Ψ0 δ
-        self.eta = np.linalg.solve(D0 + self.dt * (C0 + np.diag(self.K)), D0 @ self.eta + self.dt * self.Psi0 * delta)
-        self.theta_hat = self.theta_hat - self.dt * self.Gamma * (Y.T @ z + self.k2 * self.theta_hat)  # (27)
+        # (16) and (27) over the period by one implicit Euler step in (θ̂⁺, η⁺), the measurements held:
+        #   (I + dt Γ k2) θ̂⁺ − dt Γ Yᵀ η⁺ = θ̂ − dt Γ Yᵀ r
+        #   (D0 + dt (C0 + K)) η⁺ − dt Ψ0 δ⁺ = D0 η,  δ⁺ = δ − S Ψ0⁻¹ Y (θ̂⁺ − θ̂), S: the saturated joints
+        n, S = self.theta_hat.size, np.diag((delta != 0).astype(float))
+        leak = np.eye(n) + self.dt * np.diag(self.Gamma * self.k2 * np.ones(n))
+        system = np.block(
+            [
+                [leak, -self.dt * self.Gamma[:, None] * Y.T],
+                [self.dt * S @ Y, D0 + self.dt * (C0 + np.diag(self.K))],
+            ]
+        )
+        rhs = np.concatenate(
+            [
+                self.theta_hat - self.dt * self.Gamma * (Y.T @ r),
+                D0 @ self.eta + self.dt * (self.Psi0 * delta + S @ Y @ self.theta_hat),
+            ]
+        )
+        solution = np.linalg.solve(system, rhs)
+        self.theta_hat, self.eta = solution[:n], solution[n:]
         z_norm = np.linalg.norm(z)
         self.zeta_hat = self.zeta_hat + self.dt * (
             self.k1 * z_norm**2 * Phi / (z_norm + eps) - self.k2 * self.k3 * self.zeta_hat
@@ -160,8 +176,8 @@ def test_first_update_by_hand(elbow, analytic_elbow):
     assert controller.state.Phi == 0.0
     np.testing.assert_array_equal(controller.state.delta, 0.0)
 
-    # (27) by one forward-Euler step, with z = r since η = 0
-    theta_hat1 = theta_hat0 - 0.001 * 0.2 * (Y.T @ r + 0.03 * theta_hat0)
+    # (27) by one implicit Euler step, with z = r since η = 0 stays 0
+    theta_hat1 = (theta_hat0 - 0.001 * 0.2 * (Y.T @ r)) / (1.0 + 0.001 * 0.2 * 0.03)
     controller.update(q, v, q_d, v_d, a_d)
     np.testing.assert_allclose(controller.state.theta_hat, theta_hat1, rtol=1e-13, atol=1e-15)
     np.testing.assert_array_equal(controller.state.eta, 0.0)  # δ = 0 kept η at 0
@@ -183,9 +199,8 @@ def test_first_update_by_hand_with_nominal_scaling(elbow, analytic_elbow):
     Y = analytic_elbow.Y(q, v, omega, omega_dot)
     expected = (Y @ SECTION4_THETA_HAT0 - np.array([10.0, 4.0]) * r) / np.array([2.0, 0.5])
     np.testing.assert_allclose(controller.state.v, expected, rtol=1e-13, atol=1e-14)
-    theta_hat1 = SECTION4_THETA_HAT0 - 0.002 * np.array([0.1, 0.2, 0.3, 0.4, 0.5]) * (
-        Y.T @ r + 0.03 * SECTION4_THETA_HAT0
-    )
+    Gamma = np.array([0.1, 0.2, 0.3, 0.4, 0.5])
+    theta_hat1 = (SECTION4_THETA_HAT0 - 0.002 * Gamma * (Y.T @ r)) / (1.0 + 0.002 * Gamma * 0.03)
     controller.update(q, v, q_d, v_d, a_d)
     np.testing.assert_allclose(controller.state.theta_hat, theta_hat1, rtol=1e-13, atol=1e-15)
 

@@ -18,8 +18,9 @@ and the states advance by one period under
     \dot{\hat\theta} &= -\Gamma(Y^\top z + k_2\hat\theta) && (27) \\
     \dot{\hat\zeta} &= \frac{k_1\|z\|^2\Phi}{\|z\| + \varepsilon} - k_2 k_3\hat\zeta && (28)
 
-integrated over the control period with the control held (zero-order hold): η by a linearly
-implicit Euler step (stable for the stiff modes of (16)), θ̂ and ζ̂ by forward Euler.
+integrated over the control period with the measurements held (zero-order hold): η and θ̂ together
+by a linearly implicit Euler step (stable for the stiff modes of (16) and for the loop that (16) and
+(27) form while the bounds bind), ζ̂ by forward Euler.
 
 The law is implicit when the bounds bind (ERRATA 9): v needs Φ(η̇, η̈), and η̇ needs δ = sat(v) − v.
 :meth:`AdaptiveSaturatedController._resolve_loop` is the one place where that loop is resolved.
@@ -100,7 +101,9 @@ class AdaptiveSaturatedController(Controller):
         self.Lambda, self.K, self.Psi0, self.Gamma = g["Lambda"], g["K"], g["Psi0"], g["Gamma"]
         self._Psi0_inv = 1.0 / self.Psi0
         self._Psi0_inv_max = float(np.max(self._Psi0_inv))
-        self._dt_Gamma = self.dt * self.Gamma
+        # (27) by implicit Euler: θ̂⁺ = M (θ̂ − Δt Γ Yᵀ z⁺), M = (I + Δt Γ k2)⁻¹ (diagonal)
+        self._leak = 1.0 / (1.0 + self.dt * self.Gamma * self.gains.k2)
+        self._dt_Gamma_leak = self.dt * self.Gamma * self._leak
         self._theta_hat0 = self.gains.initial_estimate(self.regressor, self.model)
         self.nominal = nominal if nominal is not None else scaled_model(self.model, self.gains.nominal_scale)
         self.model_reference = ModelReference(self.nominal, self.K, self.Psi0)
@@ -258,23 +261,46 @@ class AdaptiveSaturatedController(Controller):
         Phi: float,
         delta: NDArray[np.float64],
     ) -> None:
-        """Advance η by (16), θ̂ by (27) and ζ̂ by (28), projected onto [0, ζ̄], over one period.
+        r"""Advance η by (16), θ̂ by (27) and ζ̂ by (28), projected onto [0, ζ̄], over one period.
 
-        With the control held (zero-order hold): η by the linearly implicit Euler step of
-        :meth:`~elbowsat.model_reference.ReferenceMaps.step` (stable for the stiff modes of (16)),
-        θ̂ and ζ̂ by forward Euler. A state that becomes non-finite
-        here makes the next v non-finite, and the next :meth:`update` raises
-        :class:`~elbowsat.exceptions.NonFiniteError`.
+        The measurements (q, q̇, r, Y) are held over the period (zero-order hold). η and θ̂ are
+        advanced together by one linearly implicit Euler step, ζ̂ by forward Euler:
+
+        .. math::
+            \hat\theta_{k+1} &= M\big(\hat\theta_k - \Delta t\,\Gamma Y^\top (r - \eta_{k+1})\big),
+                \qquad M = (I + \Delta t\,\Gamma k_2)^{-1} \\
+            \eta_{k+1} &= \eta_k + \Delta t\,D_0^{-1}\big(-(C_0 + K)\eta_{k+1} + \Psi_0\delta_{k+1}\big),
+                \qquad \delta_{k+1} = \delta_k - S\Psi_0^{-1}Y(\hat\theta_{k+1} - \hat\theta_k)
+
+        where S selects the saturated joints (there v of (26) moves with Y θ̂ and u = ±ū does not).
+        While the bounds bind, (16) and (27) form a loop θ̂ → v → δ → η → z → θ̂ of about
+        √λ(Γ Yᵀ D0⁻¹ Y) rad/s, a few hundred on Panda and more as the velocities in Y grow; an
+        explicit step of θ̂ turns it unstable at 1 kHz, the implicit step is stable for every period.
+        Eliminating θ̂⁺ leaves one nv × nv solve (:meth:`~elbowsat.model_reference.ReferenceMaps.step`).
+        A state that becomes non-finite here makes the next v non-finite, and the next :meth:`update`
+        raises :class:`~elbowsat.exceptions.NonFiniteError`.
         """
         dt, k = self.dt, self.gains
+        r = z + self.eta
+        W = self._dt_Gamma_leak[:, None] * Y.T  # Δt M Γ Yᵀ, shape (ℓ, nv): θ̂⁺ = M θ̂ − W (r − η⁺)
         if self._maps is not None or not (self._reference_at_rest and not delta.any()):
             maps = self._maps if self._maps is not None else self.model_reference.maps(q, v, self.eta)
             eta_dot = maps.eta_dot(delta)  # (16) at this sample, as used by Φ
             self.eta_ddot = self._second_derivative(maps, eta_dot)
             self.eta_dot = eta_dot
-            self.eta = maps.step(self.eta, delta, dt)  # (16) over the period, linearly implicit
+            saturated = delta != 0.0
+            if saturated.any():  # δ⁺ = δ + J (θ̂⁺ − θ̂), J = −S Ψ0⁻¹ Y, θ̂⁺ − θ̂ = h + W η⁺
+                J = -self._Psi0_inv[saturated, None] * Y[saturated]
+                h = (self._leak - 1.0) * self.theta_hat - W @ r
+                delta_next = delta.copy()
+                delta_next[saturated] += J @ h
+                delta_gain = np.zeros((self.nv, self.nv))
+                delta_gain[saturated] = J @ W
+                self.eta = maps.step(self.eta, delta_next, dt, delta_gain)  # (16), linearly implicit
+            else:
+                self.eta = maps.step(self.eta, delta, dt)  # (16), linearly implicit
             self._reference_at_rest = False
-        self.theta_hat = self.theta_hat - self._dt_Gamma * (Y.T @ z + k.k2 * self.theta_hat)  # (27)
+        self.theta_hat = self._leak * self.theta_hat - W @ (r - self.eta)  # (27), implicit
         if Phi != 0.0 or self.zeta_hat != 0.0:
             z_norm = _norm(z)
             rate = k.k1 * _ratio(z_norm**2 * Phi, z_norm + self.epsilon(Phi)) - k.k2 * k.k3 * self.zeta_hat  # (28)
