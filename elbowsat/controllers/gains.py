@@ -26,7 +26,7 @@ _K_PER_INERTIA = 60.0  # [1/s]
 _GAIN_SAMPLES = 64
 #: Λ [1/s] and Γ of the defaults for models other than the elbow (see ``for_model``).
 _GENERIC_LAMBDA = 5.0
-_GENERIC_GAMMA = 1.0
+_GENERIC_GAMMA = 3.0
 #: Leakage rate Γ k2 of (27) in Section 4 (Γ = 0.2, k2 = 0.03), in 1/s; kept by the generic defaults.
 _PAPER_LEAKAGE_RATE = 0.2 * 0.03
 #: Floor on the default K_i, so that Lemma 1's 2 λmin(K) > λmax(Ψ0) holds with Ψ0 = I.
@@ -144,12 +144,13 @@ class AdaptiveSaturatedGains:
 
         On the planar elbow (``model.name == "planar_elbow"``) these are the paper's gains. On any
         other model, θ̂(0) is the URDF's parameters (``theta_hat0_scale = 1``), Λ = 5 I s⁻¹ and
-        Γ = I, which track 2-kg payload moves on UR5 and Panda within 0.02 rad (the paper's
-        Λ = I and Γ = 0.2 I are tuned to the elbow's light links). Γ = I rather than faster: the
-        adaptation and the model reference form a loop of about √(λ(Γ Yᵀ D0⁻¹ Ψ0 Y)) rad/s while the
-        bounds bind, a few hundred on Panda at Γ = I, which forward Euler at 1 kHz must resolve (with
-        Γ = 3 I fast binding moves on Panda diverged). k2 = 0.006 / Γ keeps the paper's leakage rate
-        Γ k2 of (27); k1, k3, k4, k5 and b are the paper's; and
+        Γ = 3 I, which track 2-kg payload moves on UR5 and Panda within 0.02 rad (the paper's
+        Λ = I and Γ = 0.2 I are tuned to the elbow's light links). Γ = 3 I is where every adaptive
+        law settles on unsaturated UR5 and Panda moves (with Γ = I, ``sadegh-horowitz`` keeps 0.09 rad
+        on Panda). While the bounds bind, the adaptation and the model reference form a loop of about
+        √(λ(Γ Yᵀ D0⁻¹ Ψ0 Y)) rad/s, a few hundred on Panda, which the implicit step of ``proposed``
+        resolves at every period (a forward-Euler step of θ̂ diverged there at Γ = 3 I). k2 = 0.006 / Γ
+        keeps the paper's leakage rate Γ k2 of (27); k1, k3, k4, k5 and b are the paper's; and
 
         .. math:: K_i = \max\Big(60\,\min_q \frac{1}{(D^{-1}(q))_{ii}},\ 1\Big)
 
