@@ -14,7 +14,10 @@ bind, and measures:
    ``sadegh-horowitz`` and the ``oracle`` (a reference);
 3. r, η and z = r − η while the bounds bind and after, and θ̂ of ``proposed`` against ``slotine-li``;
 4. Lemma 1's bound (19), ‖η(t)‖ ≤ α sup‖δ‖, along every binding run of ``proposed``;
-5. the recovery after the bounds release (ṗ = −Λp + r) and the comparison again with Λ = 5 I.
+5. the recovery after the bounds release (ṗ = −Λp + r) and the comparison again with Λ = 5 I;
+6. UR5 and Panda: the shipped binding scenarios with t_d, the bounds and the payload varied;
+7. a wider elbow set (three final configurations) at Λ = I and 5 I, and the RMS of ``proposed``
+   against Λ.
 
 The figures go into ``docs/figures/study/`` and the generated part of ``docs/saturation-study.md``
 (between the ``study:begin`` and ``study:end`` markers) is rewritten; the hand-written text outside
@@ -33,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
@@ -43,7 +47,7 @@ if str(ROOT) not in sys.path:  # run from a checkout without installing the pack
 
 from elbowsat.model_reference import lemma1_gain  # noqa: E402
 from elbowsat.saturation import saturate  # noqa: E402
-from elbowsat.scenario import Scenario, versions  # noqa: E402
+from elbowsat.scenario import Scenario, load_scenario, versions  # noqa: E402
 
 BEGIN, END = "<!-- study:begin -->", "<!-- study:end -->"
 PAGE = DOCS / "saturation-study.md"
@@ -75,6 +79,19 @@ P_EARLY = (0.05, 0.5)
 P_LATE = (2.0, 4.0)
 #: ‖p‖ below this [rad] is left out of the fits (the disturbance floor of the oracle is ~1e-5 rad).
 P_FLOOR = 2e-4
+#: Part 6: UR5 and Panda, the shipped binding scenarios with t_d, the bounds and the payload varied.
+ARM_SCENARIOS = ("ur5_binding", "panda_binding")
+ARM_TDS = (0.4, 0.6)
+ARM_BOUNDS = (0.8, 1.0)
+ARM_PAYLOADS = (1.0, 3.0)
+ARM_DURATION = 5.0
+ARM_CONTROLLERS = ("proposed", *BASELINES, "oracle")
+#: Part 7: a wider elbow set (final configurations too) and the Λ given to every controller that has one.
+WIDE_QFS = ((1.0, 2.0), (2.0, 1.0), (1.5, 1.5))
+WIDE_LAMBDAS = (1.0, 5.0)
+SWEEP_LAMBDAS = (1.0, 2.0, 3.0, 5.0, 8.0)  # ``proposed`` only, for its RMS against Λ
+#: The per-scenario target of the issue on the ratio to the better baseline.
+TARGET_EACH = 0.85
 
 
 # --------------------------------------------------------------------------------------------
@@ -89,13 +106,14 @@ def _values(
     dt: float = 0.001,
     duration: float = GRID_DURATION,
     Lambda: float | None = None,
+    qf: tuple[float, float] = (1.0, 2.0),
 ) -> dict[str, Any]:
     """Scenario keys over the paper's Section 4 (elbow, w̄ = 0.01, seed 0)."""
     values: dict[str, Any] = {
         "controller": controller,
         "duration": duration,
         "dt": dt,
-        "trajectory": {"td": td},
+        "trajectory": {"td": td, "qf": list(qf)},
         "plant": {
             "torque_limit": [U_BAR[0] * scale, U_BAR[1] * scale],
             "input_scaling": [psi, psi],
@@ -161,10 +179,67 @@ def _jobs() -> list[dict[str, Any]]:
                 "values": _values("proposed", td, duration=10.0),
             }
         )
+    for td in GRID_TDS:
+        for scale in GRID_SCALES:
+            for psi in GRID_PSIS:
+                for qf in WIDE_QFS:
+                    runs = [("oracle", None)]
+                    runs += [(c, lam) for lam in WIDE_LAMBDAS for c in ("proposed", *BASELINES)]
+                    runs += [("proposed", lam) for lam in SWEEP_LAMBDAS if lam not in WIDE_LAMBDAS]
+                    for controller, lam in runs:
+                        jobs.append(
+                            {
+                                "part": "wide",
+                                "td": td,
+                                "scale": scale,
+                                "psi": psi,
+                                "qf": qf,
+                                "controller": controller,
+                                "Lambda": lam,
+                                "values": _values(controller, td, scale, psi, Lambda=lam, qf=qf),
+                            }
+                        )
+    for name in ARM_SCENARIOS:
+        for td in ARM_TDS:
+            for bound in ARM_BOUNDS:
+                for payload in ARM_PAYLOADS:
+                    for controller in ARM_CONTROLLERS:
+                        jobs.append(
+                            {
+                                "part": "arms",
+                                "scenario": name,
+                                "td": td,
+                                "bound": bound,
+                                "payload": payload,
+                                "controller": controller,
+                                "values": _arm_values(name, controller, td, bound, payload),
+                            }
+                        )
     jobs.sort(
         key=lambda job: -job["values"]["duration"] / job["values"]["dt"] * (2 if job["controller"] == "proposed" else 1)
     )
     return jobs
+
+
+def _arm_values(name: str, controller: str, td: float, bound: float, payload: float) -> dict[str, Any]:
+    """A shipped UR5 or Panda binding scenario with t_d, the bounds (× ``bound``) and the payload replaced."""
+    values = load_scenario(name).to_dict()
+    values["controller"] = controller
+    values["controller_options"] = {}
+    values["duration"] = ARM_DURATION
+    values["trajectory"]["td"] = td
+    values["plant"]["torque_limit"] = [bound * x for x in values["plant"]["torque_limit"]]
+    values["plant"]["payload"] = payload
+    return values
+
+
+def _hold_ratio(scenario: Scenario) -> float:
+    """max_i |G_i(q_f)| / (ψ_i ū_i) on the true plant (payload included): below 1 the final pose can be held."""
+    setup = scenario.build()
+    model = setup.plant.model
+    q_f = np.asarray(scenario.data["trajectory"]["qf"], dtype=float)
+    gravity = pin.computeGeneralizedGravity(model, model.createData(), q_f)
+    return float(np.max(np.abs(gravity) / (setup.plant.input_scaling * setup.plant.torque_limit)))
 
 
 # --------------------------------------------------------------------------------------------
@@ -350,7 +425,7 @@ def _proposed_analysis(scenario: Scenario, series: dict[str, np.ndarray], limit:
         "lemma_ratio_at": float(t[ok][np.argmax(lemma)]) if lemma.size else float("nan"),
         "gain_trace": (np.array(gain_times), np.array(gains)),
     }
-    if sat.any():
+    if sat.any() and int(np.flatnonzero(sat)[-1]) + 1 < n:  # released before the end of the run
         k_rel = int(np.flatnonzero(sat)[-1])
         t_rel = float(t[k_rel])
         maps = controller.model_reference.maps(series["q"][k_rel + 1], series["v"][k_rel + 1], eta[k_rel + 1])
@@ -420,8 +495,11 @@ def _run(job: dict[str, Any]) -> dict[str, Any]:
     if job["controller"] == "literal":
         with np.errstate(over="ignore", invalid="ignore"):  # the diverging tail overflows
             out["literal"] = _literal_gains(scenario, series)
-    if job["controller"] == "proposed" and not result.diverged:
+    if job["controller"] == "proposed" and not result.diverged and job["part"] != "wide":
         out["proposed"] = _proposed_analysis(scenario, series, limit)
+    if job["part"] == "arms":
+        out["hold_ratio"] = _hold_ratio(scenario)
+        out["finite"] = bool(all(np.isfinite(series[k]).all() for k in ("q", "v", "u", "eta", "theta_hat")))
     if job.get("keep"):
         out["series"] = {name: np.array(series[name]) for name in _KEPT}
         out["series"]["limit"] = limit
@@ -854,26 +932,35 @@ def _section_grid(grid: dict[tuple, dict], figure: str) -> tuple[list[str], dict
         "",
     ]
     lines += [
+        "The floor is the ratio `proposed` would have if ‖p‖ dropped to 0 at its last saturated sample: "
+        "ratio × √(share of Σ‖p‖² up to the release).",
+        "",
         "| t_d [s] | ū scale | ψ | proposed | slotine-li | sadegh-horowitz | oracle (reference) | better baseline "
-        "| proposed ratio | oracle ratio |",
-        "|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|",
+        "| proposed ratio | floor | oracle ratio |",
+        "|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|",
     ]
-    ratios, oracle_ratios = [], []
+    ratios, oracle_ratios, floors = [], [], []
     for cell in _cells():
         best, best_rms = _best_baseline(grid, cell, None)
         ratio = _rms(grid, cell, "proposed") / best_rms
         oracle_ratio = _rms(grid, cell, "oracle") / best_rms
+        summary = grid[(*cell, BASE_DT, "proposed", None)]["summary"]
+        floor = ratio * math.sqrt(1.0 - summary.get("p_share_after_release", 0.0))
         ratios.append((ratio, cell))
         oracle_ratios.append((oracle_ratio, cell))
+        floors.append((floor, cell))
         shown = [
             _f(_rms(grid, cell, name)) if math.isfinite(_rms(grid, cell, name)) else "diverged"
             for name in ("proposed", *BASELINES, "oracle")
         ]
         lines.append(
             f"| {cell[0]:g} | {cell[1]:g} | {cell[2]:g} | {' | '.join(shown)} | {best} | {ratio:.2f} "
-            f"| {oracle_ratio:.2f} |"
+            f"| {floor:.2f} | {oracle_ratio:.2f} |"
         )
     stats["ratio"], stats["oracle"] = _spread(ratios), _spread(oracle_ratios)
+    above = [(r, c) for r, c in ratios if r > TARGET_EACH]
+    stats["above"] = above
+    stats["oracle_above"] = [(r, c) for r, c in oracle_ratios if r > TARGET_EACH]
     g, w, wc = stats["ratio"]
     go, wo, woc = stats["oracle"]
     baselines_diverged = sum(
@@ -890,6 +977,11 @@ def _section_grid(grid: dict[tuple, dict], figure: str) -> tuple[list[str], dict
         f"- Ratio of `proposed`: geometric mean **{g:.2f}**, worst **{w:.2f}** ({_where(wc)}).",
         f"- Ratio of the oracle (a reference that knows the plant, not a competitor): geometric mean {go:.2f}, "
         f"worst {wo:.2f} ({_where(woc)}).",
+        f"- Ratio of `proposed` above {TARGET_EACH:g} in {len(above)} of {len(ratios)} scenarios"
+        + (": " + "; ".join(f"{_where(c)} ({r:.2f})" for r, c in above) if above else "")
+        + f". The oracle's ratio is above {TARGET_EACH:g} in {len(stats['oracle_above'])} of them. "
+        f"The floor (an instant recovery at the release) is above {TARGET_EACH:g} in "
+        f"{sum(f > TARGET_EACH for f, _ in floors)} scenarios and at least {min(f for f, _ in floors):.2f} everywhere.",
         f"- Largest in-sample loop gain of `proposed` over the {len(stats['gain'])} binding grid runs: "
         f"{max(stats['gain']):.3f} (`loop_gain` = 0.5 is the bound the projection of ζ̂ guarantees).",
         "",
@@ -946,6 +1038,120 @@ def _section_eta(grid: dict[tuple, dict], figures: tuple[str, str]) -> list[str]
         f"![r, η, z and δ]({figures[0]})",
         "",
         f"![θ̂ of proposed and slotine-li]({figures[1]})",
+        "",
+    ]
+    return lines
+
+
+def _section_arms(arms: dict[tuple, dict]) -> list[str]:
+    """Part 6: UR5 and Panda, the shipped binding scenarios with t_d, the bounds and the payload varied."""
+    lines = ["### 6. UR5 and Panda", ""]
+    lines += [
+        f"The shipped `ur5_binding` and `panda_binding` scenarios (unknown payload at the tool, Ψ ≠ I, w̄ = 0.01 N·m, "
+        f"seed 0, default gains: Λ = 5 I, Γ = 3 I) with t_d, the bounds (× the shipped ū) and the payload varied, "
+        f"{ARM_DURATION:g} s runs. Hold = max_i |G_i(q_f)| / (ψ_i ū_i) on the true plant with the payload: "
+        "above 1 no controller can hold the final pose. RMS ‖p‖ [rad]; ratio against the better of "
+        "`slotine-li` and `sadegh-horowitz`.",
+        "",
+        "| scenario | t_d [s] | ū × | payload [kg] | hold | saturated [s] | proposed | slotine-li | sadegh-horowitz "
+        "| oracle (reference) | final ‖p‖ proposed [rad] | max \\|u\\|/ū | Lemma 1 ratio | ratio | oracle ratio |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    ratios, oracle_ratios, nonfinite, unsettled, over = [], [], 0, [], []
+    cells = sorted({key[:4] for key in arms})
+    for cell in cells:
+        runs = {name: arms[(*cell, name)] for name in ARM_CONTROLLERS}
+        prop = runs["proposed"]
+        rms = {n: r["metrics"]["rms_tracking_error"] for n, r in runs.items()}
+        best = min(rms[n] for n in BASELINES)
+        feasible = prop["hold_ratio"] < 1.0
+        nonfinite += int(not prop["finite"] or prop["metrics"]["diverged"])
+        over.append(prop["u_ratio_max"])
+        if feasible:
+            ratios.append((rms["proposed"] / best, cell))
+            oracle_ratios.append((rms["oracle"] / best, cell))
+            if prop["metrics"]["final_tracking_error"] > 0.05:
+                unsettled.append(cell)
+        lines.append(
+            f"| {cell[0]} | {cell[1]:g} | {cell[2]:g} | {cell[3]:g} | {prop['hold_ratio']:.2f} "
+            f"| {prop['metrics']['saturated_time_s']:.2f} | "
+            + " | ".join(_f(rms[n]) for n in ARM_CONTROLLERS)
+            + f" | {prop['metrics']['final_tracking_error']:.2g} | {prop['u_ratio_max']:.3f} "
+            f"| {_f(prop.get('proposed', {}).get('lemma_ratio'))} "
+            f"| {rms['proposed'] / best:.2f}{'' if feasible else ' (infeasible)'} | {rms['oracle'] / best:.2f} |"
+        )
+    g, w, wc = _spread(ratios)
+    go, wo, _ = _spread(oracle_ratios)
+    mild = [(r, c) for r, c in ratios if r > TARGET_EACH]
+    lines += [
+        "",
+        f"- `proposed` produced a non-finite value or diverged in {nonfinite} of {len(cells)} runs, the infeasible "
+        f"ones included; max_i max_t |u_i|/ū_i = {max(over):.3f}.",
+        f"- Final ‖p‖ above 0.05 rad where the pose can be held: {len(unsettled)} of {len(ratios)} runs.",
+        f"- Ratio of `proposed` where the pose can be held: geometric mean **{g:.2f}**, worst **{w:.2f}** "
+        f"({wc[0]}, t_d = {wc[1]:g} s, ū × {wc[2]:g}, {wc[3]:g} kg); the oracle's: geometric mean {go:.2f}, "
+        f"worst {wo:.2f}.",
+        f"- Above {TARGET_EACH:g}: "
+        + (
+            "; ".join(
+                f"{c[0]} t_d = {c[1]:g} s, ū × {c[2]:g}, {c[3]:g} kg ({r:.2f}, saturated "
+                f"{arms[(*c, 'proposed')]['metrics']['saturated_time_s']:.2f} s)"
+                for r, c in mild
+            )
+            if mild
+            else "none"
+        )
+        + ".",
+        "",
+    ]
+    return lines
+
+
+def _section_wide(wide: dict[tuple, dict]) -> list[str]:
+    """Part 7: the wider elbow set at Λ = I and Λ = 5 I, and the RMS of ``proposed`` against Λ."""
+    lines = ["### 7. A wider elbow set, and Λ", ""]
+    lines += [
+        f"The grid of part 2 with three final configurations q_f ∈ {{{', '.join(str(q) for q in WIDE_QFS)}}} "
+        f"from (0, 0), {GRID_DURATION:g} s, Δt = 1 ms. Λ is given to `proposed`, `slotine-li` and "
+        "`sadegh-horowitz` alike (the oracle has none). RMS ‖p‖ [rad].",
+        "",
+        "| t_d [s] | ū scale | ψ | q_f [rad] | oracle | "
+        + " | ".join(f"proposed, SL, SH at Λ = {lam:g} I | ratio" for lam in WIDE_LAMBDAS)
+        + " |",
+        "|---:|---:|---:|---|---:|" + "---|---:|" * len(WIDE_LAMBDAS),
+    ]
+    cells = sorted({key[:4] for key in wide})
+    ratios: dict[float, list[tuple[float, tuple]]] = {lam: [] for lam in WIDE_LAMBDAS}
+    oracle: dict[float, list[float]] = {lam: [] for lam in WIDE_LAMBDAS}
+    for cell in cells:
+        rms = {key[4:]: run["metrics"]["rms_tracking_error"] for key, run in wide.items() if key[:4] == cell}
+        row = f"| {cell[0]:g} | {cell[1]:g} | {cell[2]:g} | {cell[3]} | {_f(rms[('oracle', None)])} |"
+        for lam in WIDE_LAMBDAS:
+            best = min(rms[(c, lam)] for c in BASELINES)
+            ratio = rms[("proposed", lam)] / best
+            ratios[lam].append((ratio, cell))
+            oracle[lam].append(rms[("oracle", None)] / best)
+            row += f" {', '.join(_f(rms[(c, lam)]) for c in ('proposed', *BASELINES))} | {ratio:.2f} |"
+        lines.append(row)
+    lines += [""]
+    for lam in WIDE_LAMBDAS:
+        g, w, wc = _spread(ratios[lam])
+        above = [c for r, c in ratios[lam] if r > TARGET_EACH]
+        lines.append(
+            f"- Λ = {lam:g} I: ratio of `proposed` geometric mean **{g:.2f}**, worst **{w:.2f}** ({_where(wc[:3])}, "
+            f"q_f = {wc[3]}), above {TARGET_EACH:g} in {len(above)} of {len(cells)}"
+            + (f" (all at t_d = {above[0][0]:g} s)" if above and len({c[0] for c in above}) == 1 else "")
+            + f"; the oracle's ratio: geometric mean {_geomean(oracle[lam]):.2f}, worst {max(oracle[lam]):.2f}."
+        )
+    sweep = {
+        lam: _geomean([wide[(*c, "proposed", lam)]["metrics"]["rms_tracking_error"] for c in cells])
+        for lam in SWEEP_LAMBDAS
+    }
+    reference = _geomean([wide[(*c, "oracle", None)]["metrics"]["rms_tracking_error"] for c in cells])
+    lines += [
+        "- Geometric-mean RMS of `proposed` against Λ: "
+        + ", ".join(f"{sweep[lam]:.3f} rad (Λ = {lam:g})" for lam in SWEEP_LAMBDAS)
+        + f"; the oracle's {reference:.3f} rad.",
         "",
     ]
     return lines
@@ -1140,6 +1346,16 @@ def main() -> None:
     lines += _section_eta(grid, (fig_eta, fig_theta))
     lines += _section_lemma(grid, proposed, fig_lemma)
     lines += _section_recovery(grid, stats, fig_recovery)
+    arms = {
+        (r["scenario"], r["td"], r["bound"], r["payload"], r["controller"]): r for r in results if r["part"] == "arms"
+    }
+    lines += _section_arms(arms)
+    wide = {
+        (r["td"], r["scale"], r["psi"], r["qf"], r["controller"], r["Lambda"]): r
+        for r in results
+        if r["part"] == "wide"
+    }
+    lines += _section_wide(wide)
     lines.append(END)
     text = PAGE.read_text(encoding="utf-8") if PAGE.exists() else f"# Saturation study\n\n{BEGIN}\n{END}\n"
     head, _, rest = text.partition(BEGIN)

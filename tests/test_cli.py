@@ -47,7 +47,7 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 ELBOW_LIMIT = [13.0, 4.0]
 
 #: A scenario that saturates on the elbow: the literal law diverges within ms (ERRATA 9).
-DIVERGING_TOML = "controller = \"literal\"\nduration = 2.0\n[trajectory]\ntd = 0.4\n"
+DIVERGING_TOML = 'controller = "literal"\nduration = 2.0\n[trajectory]\ntd = 0.4\n'
 
 
 # --- helpers ---------------------------------------------------------------------------------

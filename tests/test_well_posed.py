@@ -12,6 +12,7 @@ import math
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import elbowsat
@@ -80,6 +81,76 @@ def test_proposed_stays_finite_bounded_and_settles_on_the_arms(name):
     assert not m["diverged"] and m["finite"]
     assert m["limit_violations"] == 0 and m["max_u_ratio"] <= 1.0
     assert m["final_tracking_error"] <= 0.05
+
+
+def test_a_slow_move_with_weak_actuators_needs_a_faster_lambda():
+    """t_d = 0.7 s, ψ = 0.8: with Λ = I every law that drives r to 0 recovers at ~1 s⁻¹ and
+    ``proposed`` only ties ``sadegh-horowitz``; with Λ = 5 I for all three it is well ahead."""
+    point = (0.7, 1.0, 0.8, (2.0, 1.0))
+    rms = {}
+    for Lambda in (1.0, 5.0):
+        for c in ("proposed", *ADAPTIVE_BASELINES):
+            data = _elbow(*point, c)
+            data["controller"] = {"name": c, "Lambda": Lambda}
+            rms[(c, Lambda)] = _run(data)["rms_tracking_error"]
+    ratio = {lam: rms[("proposed", lam)] / min(rms[(c, lam)] for c in ADAPTIVE_BASELINES) for lam in (1.0, 5.0)}
+    assert ratio[1.0] <= 1.1  # about even with Λ = I: the limit documented in docs/saturation-study.md
+    assert ratio[5.0] <= 0.5
+    assert rms[("proposed", 5.0)] < rms[("proposed", 1.0)]
+
+
+def _arm(name: str, controller: str, td: float | None = None, bound: float = 1.0, payload: float | None = None):
+    """A shipped UR5/Panda binding scenario, 4 s, with t_d, the bounds (× ``bound``) or the payload replaced."""
+    data = elbowsat.load_scenario(name).to_dict()
+    data["controller"], data["duration"] = controller, 4.0
+    if td is not None:
+        data["trajectory"]["td"] = td
+    data["plant"]["torque_limit"] = [bound * x for x in data["plant"]["torque_limit"]]
+    if payload is not None:
+        data["plant"]["payload"] = payload
+    return data
+
+
+#: (scenario, t_d [s], bound scale): the shipped binding moves, and faster ones (whose final pose the
+#: bounds can still hold with the shipped 2 kg payload).
+ARM_GRID = [
+    ("ur5_binding", None, 1.0),
+    ("panda_binding", None, 1.0),
+    ("ur5_binding", 0.4, 0.8),
+    ("panda_binding", 0.4, 1.0),
+]
+
+
+@pytest.fixture(scope="module")
+def arm_runs():
+    jobs = [(point, c) for point in ARM_GRID for c in ("proposed", *ADAPTIVE_BASELINES)]
+    with ProcessPoolExecutor(2) as pool:
+        metrics = list(pool.map(_run, [_arm(point[0], c, point[1], point[2]) for point, c in jobs]))
+    return {job: m for job, m in zip(jobs, metrics, strict=True)}
+
+
+def test_proposed_beats_the_adaptive_baselines_on_the_arms(arm_runs):
+    ratios = []
+    for point in ARM_GRID:
+        m = arm_runs[(point, "proposed")]
+        assert m["saturated_time_s"] > 0.05 and not m["diverged"] and m["finite"]
+        assert m["max_u_ratio"] <= 1.0 and m["final_tracking_error"] <= 0.05
+        best = min(arm_runs[(point, c)]["rms_tracking_error"] for c in ADAPTIVE_BASELINES)
+        ratios.append(m["rms_tracking_error"] / best)
+    assert max(ratios) <= 0.85
+    assert math.exp(np.mean(np.log(ratios))) <= 0.7
+
+
+def test_proposed_stays_finite_where_the_bounds_cannot_hold_the_final_pose():
+    """Panda, 3 kg, bounds × 0.8: the adaptation–reference loop under persistent saturation stays resolved."""
+    data = _arm("panda_binding", "proposed", td=0.4, bound=0.8, payload=3.0)
+    scenario = elbowsat.Scenario.from_dict(data)
+    plant = scenario.build().plant
+    gravity = pin.computeGeneralizedGravity(plant.model, plant.model.createData(), np.array(data["trajectory"]["qf"]))
+    assert np.max(np.abs(gravity) / (plant.input_scaling * plant.torque_limit)) > 1.0  # no controller can hold it
+    m = _run(data)
+    assert not m["diverged"] and m["finite"]
+    assert m["limit_violations"] == 0 and m["max_u_ratio"] <= 1.0
 
 
 @pytest.mark.parametrize("dt", [0.0005, 0.002])
