@@ -8,6 +8,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
+from scipy.linalg import lapack
 
 __all__ = ["ModelReference", "ReferenceMaps", "lemma1_gain"]
 
@@ -72,10 +73,11 @@ class ReferenceMaps(NamedTuple):
         system = np.eye(eta.size) - dt * self.B
         if delta_gain is not None:
             system -= dt * (self.A @ delta_gain)
-        try:
-            return np.asarray(np.linalg.solve(system, eta + dt * (self.A @ delta)), dtype=float)
-        except np.linalg.LinAlgError:  # only for absurd states (non-finite maps); the next sample reports it
+        # LAPACK's gesv directly: numpy.linalg.solve costs four times as much on these small systems
+        *_, solution, info = lapack.dgesv(system, eta + dt * (self.A @ delta))
+        if info != 0:  # singular: only for absurd states (non-finite maps); the next sample reports it
             return np.full(eta.size, np.nan)
+        return np.asarray(solution, dtype=float)
 
 
 class ModelReference:
