@@ -31,8 +31,10 @@ TOLERANCE = 0.02  # [rad] on the final ‖p‖
 def report(label: str, result: elbowsat.SimulationResult) -> bool:
     """Print the run's figures; True if it converged within :data:`TOLERANCE` without violations."""
     m = result.metrics()
-    print(f"{label}: final ‖p‖ = {m['final_tracking_error']:.2e} rad, max ‖p‖ = {m['max_tracking_error']:.2e} rad,"
-          f" violations = {m['limit_violations']}, |u| max [N·m] = {np.round(m['max_abs_torque'], 2).tolist()}")
+    print(
+        f"{label}: final ‖p‖ = {m['final_tracking_error']:.2e} rad, max ‖p‖ = {m['max_tracking_error']:.2e} rad,"
+        f" violations = {m['limit_violations']}, |u| max [N·m] = {np.round(m['max_abs_torque'], 2).tolist()}"
+    )
     return not result.diverged and m["final_tracking_error"] <= TOLERANCE and m["limit_violations"] == 0
 
 
@@ -44,13 +46,13 @@ def main(argv: list[str] | None = None) -> int:
 
     # 1. The Python API.
     robot = elbowsat.load_robot(args.urdf)
-    print(f"{robot.name}: joints {list(robot.joint_names)}, ū = {robot.torque_limit.tolist()} N·m,"
-          f" tip frame {robot.tip_frame!r}")
+    print(
+        f"{robot.name}: joints {list(robot.joint_names)}, ū = {robot.torque_limit.tolist()} N·m,"
+        f" tip frame {robot.tip_frame!r}"
+    )
     controller = elbowsat.AdaptiveSaturatedController(robot)
     print(f"  regressor: {controller.regressor.count} base parameters")
-    plant = elbowsat.Plant(
-        robot, input_scaling=1.1, payload=0.5, disturbance=0.01, rng=np.random.default_rng(0)
-    )
+    plant = elbowsat.Plant(robot, input_scaling=1.1, payload=0.5, disturbance=0.01, rng=np.random.default_rng(0))
     q0 = pin.neutral(robot.model)  # q = 0 for revolute joints
     qf = pin.integrate(robot.model, q0, np.full(robot.nv, 0.6))  # 0.6 rad on every joint (⊕ handles nq ≠ nv)
     api = elbowsat.simulate(controller, plant, elbowsat.Cubic(robot.model, q0, qf, td=2.0), duration=5.0)

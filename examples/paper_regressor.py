@@ -37,8 +37,10 @@ def main(argv: list[str] | None = None) -> int:
     for name, start, end, true in zip(names, theta_hat[0], theta_hat[-1], theta, strict=True):
         print(f"  {name:8s} {start:10.4f} {end:10.4f} {true:10.4f}")
     metrics = result.metrics()
-    print(f"  final ‖p‖ = {metrics['final_tracking_error']:.2e} rad, rms ‖p‖ = {metrics['rms_tracking_error']:.2e} rad,"
-          f" violations = {metrics['limit_violations']}")
+    print(
+        f"  final ‖p‖ = {metrics['final_tracking_error']:.2e} rad, rms ‖p‖ = {metrics['rms_tracking_error']:.2e} rad,"
+        f" violations = {metrics['limit_violations']}"
+    )
     if args.out is not None:
         result.save(args.out)
         np.savetxt(args.out / "theta_hat.csv", theta_hat, delimiter=",", header=",".join(names), comments="")
