@@ -290,9 +290,10 @@ def _literal_gains(scenario: Scenario, series: dict[str, np.ndarray]) -> dict[st
     """The loop gain of ``literal``'s sampled map Φ_k → Φ_{k+1}, measured at each recorded sample.
 
     ``literal`` computes v_k from Φ_k = b(‖η̇_{k−1}‖ + ‖η̈_{k−1}‖‖η_k‖), with η̈_{k−1} the backward
-    difference of η̇, then δ_k = sat(v_k) − v_k, η̇_k = D0⁻¹(Ψ0 δ_k − (C0 + K)η_k), η_{k+1} = η_k + Δt η̇_k,
-    and so Φ_{k+1}. This replays that map at each recorded sample with every other state held and
-    returns its derivative J_k = ∂Φ_{k+1}/∂Φ_k (central difference), the prediction
+    difference of η̇, then δ_k = sat(v_k) − v_k, η̇_k = D0⁻¹(Ψ0 δ_k − (C0 + K)η_k), η_{k+1} by the
+    controller's own step of (16) and (27) (``implicit_step``), and so Φ_{k+1}. This replays that
+    map at each recorded sample with every other state held and returns its derivative
+    J_k = ∂Φ_{k+1}/∂Φ_k (central difference), the prediction
     P_k = b ζ̂_k ‖D0⁻¹Ψ0‖₂ (1 + ‖η_k‖/Δt), the bound of the full linearisation
     P⁺_k = b ζ̂_k ‖D0⁻¹Ψ0‖₂ ‖Ψ0⁻¹‖ (1 + ‖η_{k+1}‖/Δt + Δt ‖η̈_k‖) ≥ |J_k| (with the saturation pattern
     of the sample held), and the ratios of successive increments of Φ and ‖δ‖.
@@ -311,14 +312,19 @@ def _literal_gains(scenario: Scenario, series: dict[str, np.ndarray]) -> dict[st
             continue  # the model reference is at rest and the bounds do not bind: there is no loop
         q, v, r, z, Y = _signals(controller, series, k)
         controller.theta_hat = series["theta_hat"][k].copy()
+        controller.eta = eta[k].copy()
         zeta = float(series["zeta_hat"][k])
         maps = controller.model_reference.maps(q, v, eta[k])
-        eta_dot_prev = (eta[k] - eta[k - 1]) / dt if k > 0 else np.zeros_like(eta[k])
+        eta_dot_prev = np.zeros_like(eta[k])
+        if k > 0:  # η̇_{k−1} of (16) at the previous sample, as the controller kept it
+            previous = controller.model_reference.maps(series["q"][k - 1], series["v"][k - 1], eta[k - 1])
+            eta_dot_prev = previous.eta_dot(series["delta"][k - 1])
 
-        def step(phi: float, r=r, z=z, Y=Y, zeta=zeta, maps=maps, k=k, prev=eta_dot_prev) -> tuple[float, ...]:
+        def step(phi: float, r=r, z=z, Y=Y, zeta=zeta, maps=maps, prev=eta_dot_prev) -> tuple[float, ...]:
             v_req = controller.control(r, z, Y, phi, zeta)  # (26)
-            eta_dot = maps.eta_dot(saturate(v_req, limit) - v_req)  # (15), (17), (16)
-            eta_next = eta[k] + dt * eta_dot
+            delta_k = saturate(v_req, limit) - v_req  # (15), (17)
+            eta_dot = maps.eta_dot(delta_k)  # (16)
+            eta_next, _ = controller.implicit_step(maps, Y, r, delta_k)
             eta_ddot = (eta_dot - prev) / dt  # backward difference
             return controller.robust_signal(eta_next, eta_dot, eta_ddot), v_req, eta_next, eta_ddot  # (24)
 

@@ -281,30 +281,56 @@ class AdaptiveSaturatedController(Controller):
         raises :class:`~elbowsat.exceptions.NonFiniteError`.
         """
         dt, k = self.dt, self.gains
-        r = z + self.eta
-        W = self._dt_Gamma_leak[:, None] * Y.T  # Δt M Γ Yᵀ, shape (ℓ, nv): θ̂⁺ = M θ̂ − W (r − η⁺)
+        maps = None  # at rest with δ = 0, η stays 0 and (16) is skipped
         if self._maps is not None or not (self._reference_at_rest and not delta.any()):
             maps = self._maps if self._maps is not None else self.model_reference.maps(q, v, self.eta)
             eta_dot = maps.eta_dot(delta)  # (16) at this sample, as used by Φ
             self.eta_ddot = self._second_derivative(maps, eta_dot)
             self.eta_dot = eta_dot
-            saturated = delta != 0.0
-            if saturated.any():  # δ⁺ = δ + J (θ̂⁺ − θ̂), J = −S Ψ0⁻¹ Y, θ̂⁺ − θ̂ = h + W η⁺
-                J = -self._Psi0_inv[saturated, None] * Y[saturated]
-                h = (self._leak - 1.0) * self.theta_hat - W @ r
-                delta_next = delta.copy()
-                delta_next[saturated] += J @ h
-                delta_gain = np.zeros((self.nv, self.nv))
-                delta_gain[saturated] = J @ W
-                self.eta = maps.step(self.eta, delta_next, dt, delta_gain)  # (16), linearly implicit
-            else:
-                self.eta = maps.step(self.eta, delta, dt)  # (16), linearly implicit
             self._reference_at_rest = False
-        self.theta_hat = self._leak * self.theta_hat - W @ (r - self.eta)  # (27), implicit
+        self.eta, self.theta_hat = self.implicit_step(maps, Y, z + self.eta, delta)  # (16), (27)
         if Phi != 0.0 or self.zeta_hat != 0.0:
             z_norm = _norm(z)
             rate = k.k1 * _ratio(z_norm**2 * Phi, z_norm + self.epsilon(Phi)) - k.k2 * k.k3 * self.zeta_hat  # (28)
             self.zeta_hat = min(max(self.zeta_hat + dt * rate, 0.0), self._zeta_bar)
+
+    def implicit_step(
+        self,
+        maps: ReferenceMaps | None,
+        Y: NDArray[np.float64],
+        r: NDArray[np.float64],
+        delta: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        r"""(η, θ̂) after one period of (16) and (27), by the linearly implicit Euler step of :meth:`_advance`.
+
+        Args:
+            maps: (16) at this sample (:meth:`~elbowsat.model_reference.ModelReference.maps`), or
+                None while the model reference is at rest (η = 0, δ = 0), where η stays 0.
+            Y: Regressor of (8) at this sample, shape (nv, ℓ).
+            r: r of (5) at this sample, shape (nv,).
+            delta: Deficit δ of (17) at this sample, in N·m, shape (nv,); its nonzero entries mark
+                the saturated joints S.
+
+        Returns:
+            η at the next sample, shape (nv,), and θ̂ there, shape (ℓ,), from the controller's current
+            η and θ̂.
+        """
+        # θ̂⁺ = M θ̂ − W (r − η⁺), W = Δt M Γ Yᵀ
+        saturated = delta != 0.0
+        if maps is None:
+            eta = self.eta
+        elif saturated.any():  # δ⁺ = δ + J (θ̂⁺ − θ̂), J = −S Ψ0⁻¹ Y, θ̂⁺ − θ̂ = h + W η⁺
+            W = self._dt_Gamma_leak[:, None] * Y.T  # shape (ℓ, nv)
+            J = -self._Psi0_inv[saturated, None] * Y[saturated]
+            h = (self._leak - 1.0) * self.theta_hat - W @ r
+            delta_next = delta.copy()
+            delta_next[saturated] += J @ h
+            delta_gain = np.zeros((self.nv, self.nv))
+            delta_gain[saturated] = J @ W
+            eta = maps.step(self.eta, delta_next, self.dt, delta_gain)  # (16), linearly implicit
+        else:
+            eta = maps.step(self.eta, delta, self.dt)  # (16), linearly implicit
+        return eta, self._leak * self.theta_hat - self._dt_Gamma_leak * (Y.T @ (r - eta))  # (27), implicit
 
     def describe(self) -> dict[str, Any]:
         """Settings for the run's metadata: gains, regressor and parameter count."""
