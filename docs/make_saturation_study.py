@@ -45,6 +45,7 @@ ROOT = DOCS.parent
 if str(ROOT) not in sys.path:  # run from a checkout without installing the package
     sys.path.insert(0, str(ROOT))
 
+from elbowsat.controllers.sliding import sliding_errors  # noqa: E402
 from elbowsat.model_reference import lemma1_gain  # noqa: E402
 from elbowsat.saturation import saturate  # noqa: E402
 from elbowsat.scenario import Scenario, load_scenario, versions  # noqa: E402
@@ -272,10 +273,9 @@ def _signals(controller: Any, series: dict[str, np.ndarray], k: int) -> tuple[np
     """(q, q̇, r, z, Y) of sample k, recomputed from the record as the controller computes them."""
     q, v = series["q"][k], series["v"][k]
     q_d, v_d, a_d = series["q_d"][k], series["v_d"][k], series["a_d"][k]
-    p, p_dot = q - q_d, v - v_d
-    r = p_dot + controller.Lambda * p  # (5)
-    Y = controller.regressor(q, v, v_d - controller.Lambda * p, a_d - controller.Lambda * p_dot)  # (7), (8)
-    return q, v, r, r - series["eta"][k], Y  # z of (20)
+    e = sliding_errors(controller.tracking_error(q, q_d), v - v_d, v_d, a_d, controller.Lambda)  # (4), (5), (7)
+    Y = controller.regressor(q, v, e.omega, e.omega_dot)  # (8)
+    return q, v, e.r, e.r - series["eta"][k], Y  # z of (20)
 
 
 def _zeta_bar(controller: Any, maps: Any, eta: np.ndarray) -> float:

@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
+from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.result import SimulationResult
 from elbowsat.robots import Robot
 from elbowsat.scenario import Scenario, load_scenario, versions
@@ -264,8 +265,7 @@ def _workloads(
     q, v, q_d, v_d, a_d, p, eta, delta = (
         np.array(s[key], dtype=float) for key in ("q", "v", "q_d", "v_d", "a_d", "p", "eta", "delta")
     )
-    omega = v_d - controller.Lambda * p  # (7) [rad/s]
-    omega_dot = a_d - controller.Lambda * (v - v_d)  # [rad/s²]
+    _, _, _, omega, omega_dot = sliding_errors(p, v - v_d, v_d, a_d, controller.Lambda)  # (7)
     # Contiguous, writable per-sample vectors, as a simulator or a robot driver passes them.
     states = [(q[k].copy(), v[k].copy(), q_d[k].copy(), v_d[k].copy(), a_d[k].copy()) for k in rows]
     y_args = [(q[k].copy(), v[k].copy(), omega[k].copy(), omega_dot[k].copy()) for k in rows]

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from elbowsat._validation import as_vector
 from elbowsat.controllers.base import Controller
+from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.exceptions import NonFiniteError
 from elbowsat.plant import Plant
 from elbowsat.result import SimulationResult
@@ -58,7 +59,7 @@ def simulate(
     start = trajectory(0.0)
     q = as_vector(start.q if q0 is None else q0, model.nq, "q0")
     v = np.zeros(model.nv)
-    Lambda = getattr(controller, "Lambda", None)
+    Lambda = getattr(controller, "Lambda", 0.0)  # r = ṗ for controllers without a Λ
     controller.reset()
 
     nq, nv = model.nq, model.nv
@@ -103,7 +104,7 @@ def simulate(
             buf["q"][k], buf["v"][k] = q, v
             buf["q_d"][k], buf["v_d"][k], buf["a_d"][k] = ref.q, ref.v, ref.a
             buf["p"][k] = p
-            buf["r"][k] = (v - ref.v) + (Lambda * p if Lambda is not None else 0.0)
+            buf["r"][k] = sliding_errors(p, v - ref.v, ref.v, ref.a, Lambda).r  # (5)
             buf["u"][k], buf["v_cmd"][k], buf["delta"][k] = step.u, state.v, state.delta
             buf["eta"][k], buf["theta_hat"][k] = state.eta, state.theta_hat
             buf["zeta_hat"][k], buf["Phi"][k], buf["w"][k] = state.zeta_hat, state.Phi, step.w

@@ -48,6 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
+from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.inertial import scaled_model
 from elbowsat.model_reference import ModelReference, ReferenceMaps
 from elbowsat.regressor import Regressor, make_regressor
@@ -135,13 +136,9 @@ class AdaptiveSaturatedController(Controller):
         See :meth:`Controller.update` for the arguments.
         """
         q, v, q_d, v_d, a_d = self._inputs(q, v, q_d, v_d, a_d)
-        p = self.tracking_error(q, q_d)  # (4) [rad]
-        p_dot = v - v_d
-        Lambda_p = self.Lambda * p
-        r = p_dot + Lambda_p  # (5) [rad/s]
-        omega = v_d - Lambda_p  # (7) [rad/s]
-        omega_dot = a_d - self.Lambda * p_dot  # [rad/s²]
-        Y = self.regressor(q, v, omega, omega_dot)  # (8)
+        e = sliding_errors(self.tracking_error(q, q_d), v - v_d, v_d, a_d, self.Lambda)  # (4), (5), (7)
+        r = e.r
+        Y = self.regressor(q, v, e.omega, e.omega_dot)  # (8)
         z = r - self.eta  # (20)
         Phi, v_req, u = self._resolve_loop(q, v, r, z, Y)
         if not np.isfinite(v_req).all():  # a non-finite input or state reaches v: nothing is advanced

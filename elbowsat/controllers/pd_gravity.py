@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import AdaptiveSaturatedGains, broadcast
+from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.inertial import scaled_model
 from elbowsat.robots import Robot
 
@@ -63,7 +64,7 @@ class PDGravityController(Controller):
     ) -> NDArray[np.float64]:
         """Torque sat(G0(q) − K r); see :meth:`Controller.update`."""
         q, v, q_d, v_d, a_d = self._inputs(q, v, q_d, v_d, a_d)
-        r = (v - v_d) + self.Lambda * self.tracking_error(q, q_d)  # (5)
+        r = sliding_errors(self.tracking_error(q, q_d), v - v_d, v_d, a_d, self.Lambda).r  # (4), (5)
         v_req = np.asarray(pin.computeGeneralizedGravity(self.nominal, self._data, q)) - self.K * r
         return self._saturated(v_req, (q, v, q_d, v_d, a_d))
 

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
+from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.regressor import Regressor, make_regressor
 from elbowsat.robots import Robot
 
@@ -93,13 +94,10 @@ class SlotineLiController(Controller):
     ) -> NDArray[np.float64]:
         """Torque sat(Y θ̂ + feedback), then θ̂ ← θ̂ − dt Γ Yᵀ r; see :meth:`Controller.update`."""
         q, v, q_d, v_d, a_d = self._inputs(q, v, q_d, v_d, a_d)
-        p = self.tracking_error(q, q_d)  # (4)
-        p_dot = v - v_d
-        Lambda_p = self.Lambda * p
-        r = p_dot + Lambda_p  # (5)
-        Y = self.regressor_at(q, v, q_d, v_d, a_d, v_d - Lambda_p, a_d - self.Lambda * p_dot)  # (7), (8)
-        u = self._saturated(Y @ self.theta_hat + self.feedback(r, p), (q, v, q_d, v_d, a_d), self.theta_hat)
-        self.theta_hat = self.theta_hat - self._dt_Gamma * (Y.T @ r)
+        e = sliding_errors(self.tracking_error(q, q_d), v - v_d, v_d, a_d, self.Lambda)  # (4), (5), (7)
+        Y = self.regressor_at(q, v, q_d, v_d, a_d, e.omega, e.omega_dot)  # (8)
+        u = self._saturated(Y @ self.theta_hat + self.feedback(e.r, e.p), (q, v, q_d, v_d, a_d), self.theta_hat)
+        self.theta_hat = self.theta_hat - self._dt_Gamma * (Y.T @ e.r)
         return u
 
     def describe(self) -> dict[str, Any]:
