@@ -48,7 +48,7 @@ if str(ROOT) not in sys.path:  # run from a checkout without installing the pack
 from elbowsat.controllers.sliding import sliding_errors  # noqa: E402
 from elbowsat.model_reference import lemma1_gain  # noqa: E402
 from elbowsat.saturation import saturate  # noqa: E402
-from elbowsat.scenario import Scenario, load_scenario, versions  # noqa: E402
+from elbowsat.scenario import Scenario, Setup, load_scenario, versions  # noqa: E402
 
 BEGIN, END = "<!-- study:begin -->", "<!-- study:end -->"
 PAGE = DOCS / "saturation-study.md"
@@ -234,9 +234,8 @@ def _arm_values(name: str, controller: str, td: float, bound: float, payload: fl
     return values
 
 
-def _hold_ratio(scenario: Scenario) -> float:
+def _hold_ratio(scenario: Scenario, setup: Setup) -> float:
     """max_i |G_i(q_f)| / (ψ_i ū_i) on the true plant (payload included): below 1 the final pose can be held."""
-    setup = scenario.build()
     model = setup.plant.model
     q_f = np.asarray(scenario.data["trajectory"]["qf"], dtype=float)
     gravity = pin.computeGeneralizedGravity(model, model.createData(), q_f)
@@ -286,7 +285,7 @@ def _zeta_bar(controller: Any, maps: Any, eta: np.ndarray) -> float:
     return float(controller.zeta_bound(maps))
 
 
-def _literal_gains(scenario: Scenario, series: dict[str, np.ndarray]) -> dict[str, Any]:
+def _literal_gains(controller: Any, series: dict[str, np.ndarray]) -> dict[str, Any]:
     """The loop gain of ``literal``'s sampled map Φ_k → Φ_{k+1}, measured at each recorded sample.
 
     ``literal`` computes v_k from Φ_k = b(‖η̇_{k−1}‖ + ‖η̈_{k−1}‖‖η_k‖), with η̈_{k−1} the backward
@@ -299,7 +298,6 @@ def _literal_gains(scenario: Scenario, series: dict[str, np.ndarray]) -> dict[st
     of the sample held), and the ratios of successive increments of Φ and ‖δ‖.
     The replay reproduces the recorded v_k and Φ_{k+1}; the largest mismatch is returned.
     """
-    controller = scenario.build().controller
     dt, b, limit = controller.dt, controller.gains.b, controller.torque_limit
     psi0_inv = float(1.0 / np.min(controller.Psi0))  # ‖Ψ0⁻¹‖₂ (diagonal)
     n = series["t"].size
@@ -367,7 +365,7 @@ def _literal_gains(scenario: Scenario, series: dict[str, np.ndarray]) -> dict[st
     return {"rows": rows, "replay_mismatch": mismatch}
 
 
-def _proposed_analysis(scenario: Scenario, series: dict[str, np.ndarray], limit: np.ndarray) -> dict[str, Any]:
+def _proposed_analysis(controller: Any, series: dict[str, np.ndarray], limit: np.ndarray) -> dict[str, Any]:
     """What ``proposed`` does with the loop and with η, measured on the record.
 
     - The gain of its in-sample loop Φ ↦ v ↦ δ ↦ η̇, η̈ ↦ Φ at each saturated sample (central
@@ -379,7 +377,6 @@ def _proposed_analysis(scenario: Scenario, series: dict[str, np.ndarray], limit:
     - The decay of ‖η‖ after the last saturated sample, fitted and predicted by (16): the slowest
       rate of η̇ = −D0⁻¹(C0 + K)η at the release state.
     """
-    controller = scenario.build().controller
     t, n = series["t"], series["t"].size
     eta, delta = series["eta"], series["delta"]
     sat = _at_bound(series, limit)
@@ -480,6 +477,7 @@ def _run(job: dict[str, Any]) -> dict[str, Any]:
     tic = time.perf_counter()
     scenario = Scenario.from_dict(job["values"])
     result = scenario.run()
+    setup = scenario.build()  # a fresh controller and the plant, for the replays below
     series = result.series
     limit = result.torque_limit
     metrics = result.metrics()
@@ -490,7 +488,7 @@ def _run(job: dict[str, Any]) -> dict[str, Any]:
         "u_ratio_max": float(u_max.max()),
         "theta_true": result.meta.get("theta_true"),
         "names": result.meta.get("controller_settings", {}).get("parameter_names"),
-        "summary": _summary(series, limit, getattr(scenario.build().controller, "Lambda", None)),
+        "summary": _summary(series, limit, getattr(setup.controller, "Lambda", None)),
     }
     theta = series["theta_hat"]
     if out["theta_true"] is not None and theta.size and not result.diverged:
@@ -500,11 +498,11 @@ def _run(job: dict[str, Any]) -> dict[str, Any]:
         out["theta_drift_max"] = float(_norms(theta - theta[0]).max())
     if job["controller"] == "literal":
         with np.errstate(over="ignore", invalid="ignore"):  # the diverging tail overflows
-            out["literal"] = _literal_gains(scenario, series)
+            out["literal"] = _literal_gains(setup.controller, series)
     if job["controller"] == "proposed" and not result.diverged and job["part"] != "wide":
-        out["proposed"] = _proposed_analysis(scenario, series, limit)
+        out["proposed"] = _proposed_analysis(setup.controller, series, limit)
     if job["part"] == "arms":
-        out["hold_ratio"] = _hold_ratio(scenario)
+        out["hold_ratio"] = _hold_ratio(scenario, setup)
         out["finite"] = bool(all(np.isfinite(series[k]).all() for k in ("q", "v", "u", "eta", "theta_hat")))
     if job.get("keep"):
         out["series"] = {name: np.array(series[name]) for name in _KEPT}
