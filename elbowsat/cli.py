@@ -169,6 +169,13 @@ def _simulate(args: argparse.Namespace) -> int:
             f" its {metrics['steps']} samples are saved in {out}"
         )
         return EXIT_DIVERGED
+    if metrics["status"] == "not_settled":
+        worst = max(metrics["saturated_fraction"], default=0.0)
+        print(
+            f"elbowsat: warning: not settled: final ‖p‖ = {metrics['final_tracking_error']:.3g} rad >"
+            f" settle_tolerance = {metrics['settle_tolerance']:g} rad; largest saturated fraction {worst:.2f}",
+            file=sys.stderr,
+        )
     return EXIT_OK
 
 
@@ -202,6 +209,7 @@ def _print_summary(metrics: dict[str, Any], out: Path, figures: list[Path]) -> N
         ("saturated fraction", vector(metrics["saturated_fraction"])),
         ("diverged", "yes" if metrics["diverged"] else "no"),
         ("wall time", f"{metrics['wall_time_s']:.2f} s"),
+        ("status", metrics["status"]),
     ]
     for name, value in rows:
         table.add_row(name, value)

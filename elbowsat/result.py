@@ -14,10 +14,29 @@ from numpy.typing import NDArray
 
 from elbowsat.io import atomic_write, write_json
 
-__all__ = ["METRICS_FILE", "RUN_FILE", "SERIES", "SimulationResult", "load_result"]
+__all__ = [
+    "DEFAULT_SETTLE_TOLERANCE",
+    "METRICS_FILE",
+    "RUN_FILE",
+    "SERIES",
+    "STATUSES",
+    "SimulationResult",
+    "load_result",
+]
 
 RUN_FILE = "run.npz"
 METRICS_FILE = "metrics.json"
+
+#: Final ‖p‖ in rad at or below which a run is ``settled`` (the scenario key ``settle_tolerance``).
+DEFAULT_SETTLE_TOLERANCE = 0.01
+
+#: A run's outcome in one word (``metrics.json: status``), with what each means.
+STATUSES = {
+    "settled": "final ‖p‖ ≤ settle_tolerance",
+    "not_settled": "ran to the end with final ‖p‖ > settle_tolerance",
+    "diverged": "stopped early on a non-finite or runaway state",
+    "interrupted": "stopped by SIGINT or SIGTERM; the samples done so far are saved",
+}
 
 #: Time series of a run, each of shape (steps, ·): name → description.
 SERIES = {
@@ -69,6 +88,27 @@ class SimulationResult:
         return bool(self.meta.get("diverged", False))
 
     @property
+    def status(self) -> str:
+        """The run's outcome in one word, one of :data:`STATUSES`.
+
+        ``interrupted`` and ``diverged`` come from the run's metadata; a complete run is
+        ``settled`` when its final ‖p‖ is at most the scenario's ``settle_tolerance`` (rad,
+        default :data:`DEFAULT_SETTLE_TOLERANCE`), else ``not_settled``.
+        """
+        if self.meta.get("interrupted"):
+            return "interrupted"
+        if self.diverged:
+            return "diverged"
+        p = self.series["p"]
+        final = float(np.linalg.norm(p[-1])) if p.shape[0] else float("nan")
+        return "settled" if final <= self.settle_tolerance else "not_settled"
+
+    @property
+    def settle_tolerance(self) -> float:
+        """Final ‖p‖ in rad at or below which the run is ``settled``."""
+        return float(self.meta.get("settle_tolerance", DEFAULT_SETTLE_TOLERANCE))
+
+    @property
     def torque_limit(self) -> NDArray[np.float64]:
         """Bound ū in N·m, shape (nv,)."""
         return np.asarray(self.meta["torque_limit"], dtype=float)
@@ -104,6 +144,8 @@ class SimulationResult:
             "saturated_fraction": at_bound.mean(axis=0).tolist() if steps else [],
             "saturated_time_s": (at_bound.any(axis=1).sum() * dt).item() if steps else 0.0,
             "parameter_error": self._parameter_error(),
+            "status": self.status,
+            "settle_tolerance": self.settle_tolerance,
             "diverged": self.diverged,
             "divergence_reason": self.meta.get("divergence_reason"),
             "diverged_at_s": self.meta.get("diverged_at_s"),

@@ -27,7 +27,7 @@ from elbowsat.controllers.base import Controller
 from elbowsat.exceptions import ScenarioError, ShapeError
 from elbowsat.plant import Plant
 from elbowsat.regressor import Regressor
-from elbowsat.result import SimulationResult
+from elbowsat.result import DEFAULT_SETTLE_TOLERANCE, SimulationResult
 from elbowsat.robots import ROBOTS, Robot, load_robot
 from elbowsat.simulation import simulate
 from elbowsat.trajectories import TRAJECTORIES
@@ -57,6 +57,7 @@ _TOP = {
     "duration": "number",
     "dt": "number",
     "seed": "integer",
+    "settle_tolerance": "number",
     "locked_joints": "strings",
     "tip_frame": "string",
     "trajectory": "table",
@@ -181,13 +182,18 @@ class Scenario:
         """Seed of every random draw of the run."""
         return int(self.data["seed"])
 
+    @property
+    def settle_tolerance(self) -> float:
+        """Final ‖p‖ in rad at or below which a run is ``settled`` (default 0.01)."""
+        return float(self.data.get("settle_tolerance", DEFAULT_SETTLE_TOLERANCE))
+
     def _check_values(self) -> None:
         if self.controller not in CONTROLLERS:
             raise ScenarioError(
                 f"unknown controller {self.controller!r}: choose one of {format_choices(sorted(CONTROLLERS))}"
             )
-        for key in ("duration", "dt"):
-            if not float(self.data[key]) > 0:
+        for key in ("duration", "dt", "settle_tolerance"):
+            if key in self.data and not float(self.data[key]) > 0:
                 raise ScenarioError(f"scenario key {key!r} must be positive, got {self.data[key]}")
         if self.dt > self.duration:
             raise ScenarioError(f"dt ({self.dt} s) must not exceed duration ({self.duration} s)")
@@ -266,6 +272,7 @@ class Scenario:
             "joint_names": list(setup.robot.joint_names),
             "controller_settings": setup.controller.describe(),
             "versions": versions(),
+            "settle_tolerance": self.settle_tolerance,
             "reference": setup.controller.is_reference,
         }
         regressor = getattr(setup.controller, "regressor", None)
