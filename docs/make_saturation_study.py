@@ -13,7 +13,8 @@ bind, and measures:
 2. ``proposed`` over a grid of t_d, ū, Ψ and the control period, against ``slotine-li``,
    ``sadegh-horowitz`` and the ``oracle`` (a reference);
 3. r, η and z = r − η while the bounds bind and after, and θ̂ of ``proposed`` against ``slotine-li``;
-4. Lemma 1's bound (19), ‖η(t)‖ ≤ α sup‖δ‖, along every binding run of ``proposed``;
+4. Lemma 1's bound as it holds for every K ≻ 0 (ERRATA 14), ‖η(t)‖ ≤ α sup‖δ‖, along every binding
+   run of ``proposed``;
 5. the recovery after the bounds release (ṗ = −Λp + r) and the comparison again with Λ = 5 I;
 6. UR5 and Panda: the shipped binding scenarios with t_d, the bounds and the payload varied;
 7. a wider elbow set (three final configurations) at Λ = I and 5 I, and the RMS of ``proposed``
@@ -45,6 +46,7 @@ ROOT = DOCS.parent
 if str(ROOT) not in sys.path:  # run from a checkout without installing the package
     sys.path.insert(0, str(ROOT))
 
+from elbowsat.controllers import CONTROLLERS  # noqa: E402
 from elbowsat.controllers.sliding import sliding_errors  # noqa: E402
 from elbowsat.model_reference import lemma1_gain  # noqa: E402
 from elbowsat.saturation import saturate  # noqa: E402
@@ -93,6 +95,8 @@ WIDE_LAMBDAS = (1.0, 5.0)
 SWEEP_LAMBDAS = (1.0, 2.0, 3.0, 5.0, 8.0)  # ``proposed`` only, for its RMS against Λ
 #: The per-scenario target of the issue on the ratio to the better baseline.
 TARGET_EACH = 0.85
+#: The paper's gains, from the Section 4 scenario's [controller] table (the elbow's defaults are the generic ones).
+PAPER_GAINS = load_scenario("planar_elbow").data["controller_options"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -121,8 +125,11 @@ def _values(
             "disturbance": 0.01,
         },
     }
-    if Lambda is not None:
-        values["controller_options"] = {"Lambda": Lambda}
+    # the paper's gains (Section 4's [controller] table), as every elbow part of the study was designed;
+    # each controller keeps the keys it takes
+    options = {**PAPER_GAINS, **({"Lambda": Lambda} if Lambda is not None else {})}
+    accepted = CONTROLLERS[controller].options
+    values["controller_options"] = {k: v for k, v in options.items() if k in accepted}
     return values
 
 
@@ -1175,9 +1182,10 @@ def _section_lemma(grid: dict[tuple, dict], proposed: dict[float, dict], figure:
     shown = grid[(*SHOWN, BASE_DT, "proposed", None)]["proposed"]
     d_m = min(r["proposed"]["d_m"] for r in runs)
     d_M = max(r["proposed"]["d_M"] for r in runs)
-    lines = ["### 4. Lemma 1's bound (19) along the runs", ""]
+    lines = ["### 4. Lemma 1's bound (ERRATA 14) along the runs", ""]
     lines += [
-        "α = lemma1_gain(d_m, d_M, K, Ψ0) with d_m, d_M the extreme eigenvalues of D0(q) "
+        "α = lemma1_gain(d_m, d_M, K, Ψ0) = √(d_M/d_m) λmax(Ψ0)/λmin(K), Lemma 1 as it holds for every K ≻ 0"
+        " (ERRATA 14), with d_m, d_M the extreme eigenvalues of D0(q) "
         "(`controller.model_reference.mass_matrix(q)`) over the q each run visits; the ratio is max over samples "
         "k of ‖η_k‖ / (α max_(j<k) ‖δ_j‖) (η_k is built from δ_0 … δ_(k−1)). Per-run values are in the last two "
         "columns of the grid table above.",

@@ -18,16 +18,19 @@ from elbowsat.controllers import (
 from elbowsat.dynamics import Dynamics
 from elbowsat.exceptions import (
     ElbowsatError,
+    ElbowsatWarning,
+    FeasibilityWarning,
     InvalidGainError,
     NonFiniteError,
     ReplayError,
     RobotError,
+    SamplingMarginWarning,
     ScenarioError,
     ShapeError,
     TrajectoryError,
     UnknownRobotError,
 )
-from elbowsat.model_reference import ModelReference, lemma1_gain
+from elbowsat.model_reference import ModelReference, lemma1_gain, lemma1_gain_printed
 from elbowsat.plant import Plant
 from elbowsat.regressor import ElbowPaperRegressor, Regressor, SlotineLiRegressor, make_regressor
 from elbowsat.replay import replay  # imports meshcat only when called
@@ -50,6 +53,8 @@ __all__ = [
     "Dynamics",
     "ElbowPaperRegressor",
     "ElbowsatError",
+    "ElbowsatWarning",
+    "FeasibilityWarning",
     "InvalidGainError",
     "LiteralAdaptiveSaturatedController",
     "ModelReference",
@@ -61,6 +66,7 @@ __all__ = [
     "ReplayError",
     "Robot",
     "RobotError",
+    "SamplingMarginWarning",
     "Scenario",
     "ScenarioError",
     "ShapeError",
@@ -73,6 +79,7 @@ __all__ = [
     "base_parameters",
     "default_scenario",
     "lemma1_gain",
+    "lemma1_gain_printed",
     "load_result",
     "load_robot",
     "load_scenario",

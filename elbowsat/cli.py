@@ -10,6 +10,7 @@ import argparse
 import datetime as _dt
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
-        return int(args.handler(args))
+        with warnings.catch_warnings():
+            warnings.showwarning = _warn_one_line
+            return int(args.handler(args))
     except ElbowsatError as exc:
         print(f"elbowsat: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -40,6 +43,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("elbowsat: interrupted", file=sys.stderr)
         return 130
+
+
+def _warn_one_line(message: Warning | str, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+    """Print a warning as one line, ``elbowsat: warning: ...``, with no source line."""
+    text = str(message).strip().splitlines()
+    print(f"elbowsat: warning: {text[0] if text else category.__name__}", file=sys.stderr)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -171,9 +180,14 @@ def _simulate(args: argparse.Namespace) -> int:
         return EXIT_DIVERGED
     if metrics["status"] == "not_settled":
         worst = max(metrics["saturated_fraction"], default=0.0)
+        feasibility = metrics.get("feasibility") or {}
+        margins = ""
+        if feasibility:
+            hold, path = _vector(feasibility["hold_margin"]), _vector(feasibility["path_margin"])
+            margins = f"; hold margin {hold} N·m, path margin {path} N·m"
         print(
             f"elbowsat: warning: not settled: final ‖p‖ = {metrics['final_tracking_error']:.3g} rad >"
-            f" settle_tolerance = {metrics['settle_tolerance']:g} rad; largest saturated fraction {worst:.2f}",
+            f" settle_tolerance = {metrics['settle_tolerance']:g} rad; largest saturated fraction {worst:.2f}{margins}",
             file=sys.stderr,
         )
     return EXIT_OK
@@ -189,11 +203,14 @@ def _figures(result: Any, out: Path) -> list[Path]:
         return []
 
 
+def _vector(values: list[float]) -> str:
+    return ", ".join(f"{x:.3g}" for x in values)
+
+
 def _print_summary(metrics: dict[str, Any], out: Path, figures: list[Path]) -> None:
     from rich.table import Table
 
-    def vector(values: list[float]) -> str:
-        return ", ".join(f"{x:.3g}" for x in values)
+    vector = _vector
 
     table = Table(title=f"{metrics['robot']} · {metrics['controller']}", show_header=False)
     table.add_column("metric", style="bold")

@@ -45,3 +45,15 @@ class TrajectoryError(ElbowsatError, ValueError):
 
 class ReplayError(ElbowsatError, ValueError):
     """A replay cannot be made: the input is not a run or a comparison, or its robot cannot be loaded."""
+
+
+class ElbowsatWarning(UserWarning):
+    """Root of the warnings elbowsat issues: the run goes on, but something deserves a look."""
+
+
+class SamplingMarginWarning(ElbowsatWarning):
+    """A user-given gain breaks the sampled-loop margin of the default gain rule (it is kept)."""
+
+
+class FeasibilityWarning(ElbowsatWarning):
+    """The scenario asks for more torque than the bounds allow: holding q_f, or along the path."""

@@ -1,4 +1,4 @@
-r"""The ISS model reference (16) and Lemma 1's bound (19)."""
+r"""The ISS model reference (16) and Lemma 1's bound, as it holds (ERRATA 14) and as printed (19)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
-__all__ = ["ModelReference", "ReferenceMaps", "lemma1_gain"]
+__all__ = ["ModelReference", "ReferenceMaps", "lemma1_gain", "lemma1_gain_printed"]
 
 
 class ReferenceMaps(NamedTuple):
@@ -141,18 +141,42 @@ class ModelReference:
 
 
 def lemma1_gain(d_m: float, d_M: float, K: NDArray[np.float64], Psi0: NDArray[np.float64]) -> float:
-    r"""The gain α of Lemma 1's bound (19) (also (45)): ‖η(t)‖ ≤ α sup‖δ‖ when η(0) = 0.
+    r"""The gain α of Lemma 1 as it holds for every K ≻ 0 (ERRATA 14): ‖η(t)‖ ≤ α sup‖δ‖ when η(0) = 0.
 
-    .. math:: \alpha = \sqrt{\frac{d_M\,\lambda_{\max}(\Psi_0)}{d_m\,(2\lambda_{\min}(K) - \lambda_{\max}(\Psi_0))}}
+    .. math:: \alpha = \sqrt{\frac{d_M}{d_m}}\;\frac{\lambda_{\max}(\Psi_0)}{\lambda_{\min}(K)}
+
+    It replaces (19) and serves unchanged as α of (45). The proof's Young inequality (a4) with the
+    weight ε = λmin(K)/λmax(Ψ0) instead of 1 gives it; it is never weaker than the printed bound
+    (:func:`lemma1_gain_printed`), and needs no condition beyond K ≻ 0.
 
     Args:
         d_m: Lower bound of the eigenvalues of D0(q) over the configurations visited.
         d_M: Upper bound of the eigenvalues of D0(q) over the configurations visited.
+        K: Diagonal of K in N·m·s/rad, shape (nv,).
+        Psi0: Diagonal of Ψ0, shape (nv,).
+
+    Returns:
+        α in rad/(N·m·s); ``inf`` when d_m ≤ 0 or K is not positive definite.
+    """
+    k_min = float(np.min(K))
+    if k_min <= 0.0 or d_m <= 0.0:
+        return math.inf
+    return math.sqrt(d_M / d_m) * float(np.max(Psi0)) / k_min
+
+
+def lemma1_gain_printed(d_m: float, d_M: float, K: NDArray[np.float64], Psi0: NDArray[np.float64]) -> float:
+    r"""The gain α of Lemma 1's bound as printed, (19) and (45), kept for comparison with :func:`lemma1_gain`.
+
+    .. math:: \alpha = \sqrt{\frac{d_M\,\lambda_{\max}(\Psi_0)}{d_m\,(2\lambda_{\min}(K) - \lambda_{\max}(\Psi_0))}}
+
+    Args:
+        d_m: Lower bound of the eigenvalues of D0(q).
+        d_M: Upper bound of the eigenvalues of D0(q).
         K: Diagonal of K, shape (nv,).
         Psi0: Diagonal of Ψ0, shape (nv,).
 
     Returns:
-        α; ``inf`` when Lemma 1's condition 2 λmin(K) > λmax(Ψ0) fails or d_m ≤ 0.
+        α; ``inf`` when the printed condition 2 λmin(K) > λmax(Ψ0) fails or d_m ≤ 0.
     """
     margin = 2.0 * float(np.min(K)) - float(np.max(Psi0))
     if margin <= 0.0 or d_m <= 0.0:

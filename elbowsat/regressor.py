@@ -97,6 +97,8 @@ class SlotineLiRegressor(Regressor):
         minus = pin.computeJointTorqueRegressor(
             self.model_no_gravity, self._data_no_gravity, q, half_sum - omega, self._zero
         )
+        if plus.ndim == 1:  # Pinocchio returns shape (10,) for a one-joint model
+            plus, minus = plus.reshape(1, -1), minus.reshape(1, -1)
         if self._columns is None:
             return plus - minus
         return (plus - minus)[:, self._columns]

@@ -144,6 +144,7 @@ class SimulationResult:
             "saturated_fraction": at_bound.mean(axis=0).tolist() if steps else [],
             "saturated_time_s": (at_bound.any(axis=1).sum() * dt).item() if steps else 0.0,
             "parameter_error": self._parameter_error(),
+            "feasibility": self.meta.get("feasibility"),
             "status": self.status,
             "settle_tolerance": self.settle_tolerance,
             "diverged": self.diverged,

@@ -240,6 +240,9 @@ def load_robot(
 
     model = _parse_urdf(urdf_path)
     _check_fixed_base(model, urdf_path)
+    _check_mimic(urdf_path, locked)
+    _check_inertias(model, urdf_path)
+    _check_limits(model, urdf_path)
     if locked:
         unknown = [n for n in locked if not model.existJointName(n)]
         if unknown:
@@ -285,6 +288,64 @@ def _check_fixed_base(model: pin.Model, urdf_path: Path) -> None:
             f"{urdf_path.name} has floating or planar joints {floating}: elbowsat needs a fixed-base,"
             " fully actuated arm (remove them or fix the base in the URDF)"
         )
+
+
+def _check_mimic(urdf_path: Path, locked: Sequence[str]) -> None:
+    """Refuse mimic joints that are not locked: each joint of the paper's arm has its own actuator."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(urdf_path).getroot()
+    except ET.ParseError:  # Pinocchio parsed it; leave its own reading in charge
+        return
+    mimic = [
+        str(joint.get("name"))
+        for joint in root.iter("joint")
+        if joint.find("mimic") is not None and joint.get("name") not in locked and joint.get("type") != "fixed"
+    ]
+    if mimic:
+        raise RobotError(
+            f"{urdf_path.name} has mimic joints {mimic}: elbowsat needs independently actuated joints;"
+            f" lock them (locked_joints = {mimic}) or remove their <mimic> tags"
+        )
+
+
+def _link_of(model: pin.Model, joint: int) -> str:
+    """Name of the first link that ``joint`` moves (the body Pinocchio attached to it)."""
+    for frame in model.frames:
+        if frame.parentJoint == joint and frame.type == pin.FrameType.BODY:
+            return str(frame.name)
+    return str(model.names[joint])
+
+
+def _check_inertias(model: pin.Model, urdf_path: Path) -> None:
+    """Refuse a negative mass or a rotational inertia that is not positive semi-definite, naming the link."""
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        mass = float(inertia.mass)
+        if not (np.isfinite(mass) and mass >= 0):
+            raise RobotError(f"{urdf_path.name}: link {_link_of(model, j)!r} has mass {mass:g} kg; a mass must be ≥ 0")
+        rotational = np.asarray(inertia.inertia, dtype=float)
+        eigenvalues = np.linalg.eigvalsh(0.5 * (rotational + rotational.T))
+        tolerance = 1e-9 * float(np.abs(eigenvalues).max()) + 1e-12  # [kg·m²]: rounding of a zero inertia
+        if not np.all(np.isfinite(eigenvalues)) or eigenvalues.min() < -tolerance:
+            raise RobotError(
+                f"{urdf_path.name}: the inertia of link {_link_of(model, j)!r} is not positive semi-definite"
+                f" (eigenvalues {np.round(eigenvalues, 6).tolist()} kg·m²); fix its <inertia> in the URDF"
+            )
+
+
+def _check_limits(model: pin.Model, urdf_path: Path) -> None:
+    """Refuse a joint whose lower position limit is above its upper one, naming it."""
+    lower = np.asarray(model.lowerPositionLimit, dtype=float)
+    upper = np.asarray(model.upperPositionLimit, dtype=float)
+    for j in range(1, model.njoints):
+        iq, nq = model.idx_qs[j], model.nqs[j]
+        if nq == model.nvs[j] and np.any(lower[iq : iq + nq] > upper[iq : iq + nq]):
+            raise RobotError(
+                f"{urdf_path.name}: joint {str(model.names[j])!r} has lower limit {lower[iq]:g} above upper"
+                f" limit {upper[iq]:g}; swap them in its <limit>"
+            )
 
 
 def _torque_limit(model: pin.Model, override: ArrayLike | None, urdf_path: Path) -> NDArray[np.float64]:

@@ -1,7 +1,10 @@
 """Scenarios: a run described in TOML, validated key by key, then built and simulated.
 
 Every key is optional; the defaults are the paper's Section 4 on the elbow, and a shipped default
-scenario for each other registered robot (``elbowsat/scenarios/<robot>.toml``). For any other
+scenario for each other registered robot (``elbowsat/scenarios/<robot>.toml``). The default
+scenario's ``[controller]`` table (Section 4's gains on the elbow) applies only when that scenario
+itself runs (:func:`load_scenario` without a path); any other scenario without a table gets the
+controller's sampling-aware defaults. For any other
 URDF the default move goes from the middle of the joint ranges by 0.5 rad per joint in 2 s.
 """
 
@@ -12,6 +15,7 @@ import difflib
 import importlib.resources
 import os
 import sys
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +28,8 @@ from elbowsat._validation import format_choices
 from elbowsat._version import __version__
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.base import Controller
-from elbowsat.exceptions import ScenarioError, ShapeError
+from elbowsat.exceptions import FeasibilityWarning, ScenarioError, ShapeError
+from elbowsat.feasibility import Feasibility, assess
 from elbowsat.plant import Plant
 from elbowsat.regressor import Regressor
 from elbowsat.result import DEFAULT_SETTLE_TOLERANCE, SimulationResult
@@ -135,6 +140,9 @@ class Scenario:
         _check_type("robot", robot_name, "string")
         merged = default_scenario(robot_name).data if isinstance(robot_name, str) else {}
         merged = copy.deepcopy(merged)
+        # the default scenario's [controller] table is its own (Section 4's gains on the elbow): a
+        # scenario that gives none gets the controller's defaults, the same for every robot
+        merged["controller_options"] = {}
         for key, value in raw.items():
             if _TOP[key] == "table":
                 table = {"trajectory": _TRAJECTORY, "plant": _PLANT}.get(key)
@@ -153,6 +161,11 @@ class Scenario:
         merged["robot"] = robot_name
         if controller is not None:
             merged["controller"] = controller
+        if controller is not None and merged["controller"] in CONTROLLERS:
+            # a [controller] table written for another controller (the file's, when --controller
+            # replaces it, as in `elbowsat compare`) keeps only the keys this controller takes
+            accepted = CONTROLLERS[merged["controller"]].options
+            merged["controller_options"] = {k: v for k, v in merged["controller_options"].items() if k in accepted}
         scenario = cls(merged)
         scenario._check_values()
         return scenario
@@ -244,7 +257,7 @@ class Scenario:
             robot,
             torque_limit=robot.torque_limit,
             input_scaling=plant_spec["input_scaling"],
-            disturbance=float(plant_spec["disturbance"]),
+            disturbance=float(plant_spec.get("disturbance", default_disturbance(robot.model))),
             payload=float(plant_spec["payload"]),
             rng=rng,
             substeps=int(plant_spec.get("substeps", 1)),
@@ -259,11 +272,15 @@ class Scenario:
         data = self.to_dict()
         data["trajectory"]["q0"] = setup.trajectory.q0.tolist()
         data["trajectory"]["qf"] = setup.trajectory.qf.tolist()
+        data["plant"]["disturbance"] = setup.plant.disturbance
         return data
 
     def run(self, progress: Callable[[int, int], None] | None = None, setup: Setup | None = None) -> SimulationResult:
         """Simulate the scenario (building it unless ``setup`` is given); the metadata holds the scenario."""
         setup = setup if setup is not None else self.build()
+        feasibility = self.feasibility(setup)
+        for message in feasibility.warnings(setup.robot.joint_names):
+            warnings.warn(message, FeasibilityWarning, stacklevel=2)
         meta = {
             "scenario": self.resolved(setup),
             "seed": self.seed,
@@ -273,12 +290,19 @@ class Scenario:
             "controller_settings": setup.controller.describe(),
             "versions": versions(),
             "settle_tolerance": self.settle_tolerance,
+            "feasibility": feasibility.to_dict(),
             "reference": setup.controller.is_reference,
         }
         regressor = getattr(setup.controller, "regressor", None)
         if isinstance(regressor, Regressor):  # the true parameters, for the estimate's error
             meta["theta_true"] = regressor.parameters(setup.plant.model).tolist()
         return simulate(setup.controller, setup.plant, setup.trajectory, self.duration, progress=progress, meta=meta)
+
+    def feasibility(self, setup: Setup) -> Feasibility:
+        """What holding q_f and following the path need from the true plant, against ψ ū (before the run)."""
+        plant = setup.plant
+        capacity = np.asarray(plant.input_scaling) * np.asarray(plant.torque_limit)
+        return assess(plant.model, capacity, float(plant.disturbance), setup.trajectory, self.duration, self.dt)
 
 
 def versions() -> dict[str, str]:
@@ -302,10 +326,27 @@ def default_scenario(robot: str) -> Scenario:
             "dt": 0.001,
             "seed": 0,
             "trajectory": {"kind": "cubic", "td": 2.0},
-            "plant": {"input_scaling": 1.0, "disturbance": 0.01, "payload": 0.0},
+            "plant": {"input_scaling": 1.0, "payload": 0.0},  # disturbance: see default_disturbance
             "controller_options": {},
         }
     )
+
+
+#: Acceleration [rad/s²] that the default disturbance gives the lightest joint: the paper's w̄ = 0.01 N·m on the
+#: elbow's forearm (smallest effective inertia 0.051 kg·m²).
+DEFAULT_DISTURBANCE_ACCELERATION = 0.2
+
+
+def default_disturbance(model: pin.Model) -> float:
+    """The generic scenario's w̄ in N·m: min(0.01, 0.2 rad/s² × the smallest effective inertia of any joint).
+
+    The paper's 0.01 N·m would accelerate a 10⁻⁵ kg·m² servo joint by 10³ rad/s² every period, which no
+    sampled law at 1 kHz can hold still; scaled by the inertia it disturbs every arm as it disturbs the
+    elbow. Give ``plant.disturbance`` to set it.
+    """
+    from elbowsat.controllers.gains import smallest_effective_inertia
+
+    return min(0.01, DEFAULT_DISTURBANCE_ACCELERATION * float(np.min(smallest_effective_inertia(model))))
 
 
 def shipped_scenarios() -> dict[str, Path]:
@@ -339,8 +380,9 @@ def load_scenario(
     Raises:
         ScenarioError: If the file is missing, is not valid TOML, or has a bad key or value.
     """
-    if path is None:
-        return Scenario.from_dict({}, robot=robot, controller=controller)
+    if path is None:  # the robot's default scenario itself, its [controller] table included
+        name = robot or "planar_elbow"
+        return Scenario.from_dict(default_scenario(name).to_dict(), robot=name, controller=controller)
     file = Path(path)
     if not file.is_file():
         shipped = shipped_scenarios()
@@ -361,18 +403,36 @@ def _parse_toml(text: str, origin: str) -> dict[str, Any]:
         raise ScenarioError(f"{origin} is not valid TOML: {exc}") from exc
     if isinstance(data.get("controller"), dict):
         data["controller_options"] = data.pop("controller")
+        if "name" in data["controller_options"]:  # TOML holds the name in the table: `[controller] name = ...`
+            data["controller"] = data["controller_options"].pop("name")
     return data
 
 
 def _default_move(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
-    """Generic move: from the middle of the joint ranges by 0.5 rad per joint, inside the ranges."""
+    """Generic move: from the middle of each joint's range by up to 0.5 rad, inside both ends.
+
+    A joint bounded within 2π starts at the middle of its range and moves towards the end with more
+    room, by 0.5 rad or 80 % of that room, whichever is less. A joint without such bounds (a
+    continuous joint, or limits wider than 2π) starts at 0 and moves by +0.5 rad.
+    """
     from elbowsat.configurations import configuration_from_unit
 
     q0 = configuration_from_unit(model, np.full(model.nv, 0.5))
     step = np.full(model.nv, 0.5)
-    if model.nq == model.nv:
-        upper = np.asarray(model.upperPositionLimit, dtype=float)
-        step = np.where(q0 + step <= upper, step, -step)
+    lower = np.asarray(model.lowerPositionLimit, dtype=float)
+    upper = np.asarray(model.upperPositionLimit, dtype=float)
+    for j in range(1, model.njoints):
+        iq, iv, nq, nv = model.idx_qs[j], model.idx_vs[j], model.nqs[j], model.nvs[j]
+        if nq != nv:
+            continue
+        lo, hi, start = lower[iq : iq + nq], upper[iq : iq + nq], q0[iq : iq + nq]
+        bounded = np.isfinite(lo) & np.isfinite(hi) & (hi - lo <= 2 * np.pi + 1e-9)
+        room_up, room_down = hi - start, start - lo
+        step[iv : iv + nv] = np.where(
+            bounded,
+            np.where(room_up >= room_down, np.minimum(0.5, 0.8 * room_up), -np.minimum(0.5, 0.8 * room_down)),
+            0.5,
+        )
     return q0, np.asarray(pin.integrate(model, q0, step))
 
 

@@ -34,6 +34,8 @@ THETA_HAT0 = 0.5 * THETA_TABLE1
 LIMIT = np.array([13.0, 4.0])
 DT = 0.001
 NOMINAL = 0.75
+#: The gains above, Section 4's (the elbow's defaults are the sampling-aware ones of any URDF).
+PAPER = elbowsat.AdaptiveSaturatedGains.paper()
 #: A payload at the elbow's tip (0.4 m along link 2): the plant's Table 1 θ changes by
 #: m (l1² + l2², l1 l2, l2², l1, l2) with l1 = l2 = 0.4 m.
 PAYLOAD = 0.5
@@ -60,7 +62,9 @@ def _check_output(controller, u, v_expected, limit=LIMIT):
 
 
 def _paper_scenario_controller(name: str, **values):
-    return elbowsat.Scenario.from_dict(values, controller=name).build().controller
+    """``name`` built from Section 4's scenario, its [controller] table (the paper's gains) included."""
+    data = {**elbowsat.load_scenario().to_dict(), **values}
+    return elbowsat.Scenario.from_dict(data, controller=name).build().controller
 
 
 # --- the laws by hand --------------------------------------------------------------------------
@@ -68,7 +72,7 @@ def _paper_scenario_controller(name: str, **values):
 
 def test_pd_gravity_by_hand(elbow, analytic_elbow, rng):
     """v = G0(q) − K r with G0 = 0.75 G and r = ṗ + Λ p."""
-    controller = PDGravityController(elbow, dt=DT)
+    controller = PDGravityController(elbow, dt=DT, gains=PAPER)
     for q, v, q_d, v_d, a_d in _states(rng):
         u = controller.update(q, v, q_d, v_d, a_d)
         r = (v - v_d) + LAMBDA * (q - q_d)
@@ -138,7 +142,7 @@ def test_oracle_knows_what_computed_torque_does_not(elbow, loaded_plant):
 
 def test_slotine_li_by_hand(elbow, analytic_elbow, rng):
     """v = Y(q, q̇, ω, ω̇) θ̂ − K r, then θ̂ ← θ̂ − dt Γ Yᵀ r, with Y of ERRATA 2."""
-    controller = SlotineLiController(elbow, dt=DT, regressor="paper")
+    controller = SlotineLiController(elbow, dt=DT, regressor="paper", gains=PAPER)
     np.testing.assert_allclose(controller.theta_hat, THETA_HAT0, rtol=1e-12, atol=1e-14)
     theta_hat = THETA_HAT0.copy()
     for q, v, q_d, v_d, a_d in _states(rng):
@@ -155,11 +159,11 @@ def test_slotine_li_by_hand(elbow, analytic_elbow, rng):
 @pytest.mark.parametrize("ka", [None, 2.5, 0.0])
 def test_sadegh_horowitz_by_hand(elbow, analytic_elbow, rng, ka):
     """v = Y_d θ̂ − K r − k_a ‖p‖² r with Y_d = Y(q_d, q̇_d, q̇_d, q̈_d); θ̂ ← θ̂ − dt Γ Y_dᵀ r."""
-    controller = SadeghHorowitzController(elbow, dt=DT, regressor="paper", ka=ka)
-    # default k_a = 2 λmax(D(q_mid)): the elbow's joint ranges are symmetric, so q_mid = 0 and
-    # D(0) = [[θ1 + 2θ2, θ3 + θ2], [θ3 + θ2, θ3]] of (53)
+    controller = SadeghHorowitzController(elbow, dt=DT, regressor="paper", ka=ka, gains=PAPER)
+    # default k_a = max(2 λmax(D(q_mid)), λmax(K)): the elbow's joint ranges are symmetric, so q_mid = 0
+    # and D(0) = [[θ1 + 2θ2, θ3 + θ2], [θ3 + θ2, θ3]] of (53); λmax(K) = 15 is the stronger
     t1, t2, t3 = 0.42, 0.08, 0.12
-    default = 2.0 * np.linalg.eigvalsh(np.array([[t1 + 2 * t2, t3 + t2], [t3 + t2, t3]])).max()
+    default = max(2.0 * np.linalg.eigvalsh(np.array([[t1 + 2 * t2, t3 + t2], [t3 + t2, t3]])).max(), 15.0)
     gain = default if ka is None else ka
     assert controller.ka == pytest.approx(gain, rel=1e-12)
     theta_hat = THETA_HAT0.copy()
@@ -193,13 +197,13 @@ def test_sadegh_horowitz_base_regressor_first_update(elbow, analytic_elbow, rng)
         r = (v - v_d) + p
         an = analytic_elbow
         feedforward = 0.5 * (an.D(q_d) @ a_d + an.C(q_d, v_d) @ v_d + an.G(q_d))
-        ka = 2.0 * np.linalg.eigvalsh(an.D(np.zeros(2))).max()  # default k_a = 2 λmax(D(q_mid)), q_mid = 0
+        ka = max(2.0 * np.linalg.eigvalsh(an.D(np.zeros(2))).max(), 15.0)  # max(2 λmax(D(q_mid)), λmax(K))
         _check_output(controller, u, feedforward - K * r - ka * (p @ p) * r)
 
 
 def test_reset_restores_the_estimate(elbow, rng):
     for cls in (SlotineLiController, SadeghHorowitzController):
-        controller = cls(elbow, regressor="paper")
+        controller = cls(elbow, regressor="paper", gains=PAPER)
         for state in _states(rng, 3):
             controller.update(*state)
         assert not np.allclose(controller.theta_hat, THETA_HAT0)

@@ -306,9 +306,9 @@ def _bad_simulate(case: str, tmp_path: Path) -> tuple[list[str], tuple[str, ...]
     if case == "floating joint":
         path = _write(tmp_path / "floating_elbow.urdf", FLOATING_URDF)
         return ["simulate", "--robot", str(path)], ("floating", "'shoulder'")
-    if case == "Lemma 1":
-        path = _write(tmp_path / "gains.toml", "[controller]\nK = [0.3, 0.3]\n")
-        return ["simulate", str(path)], ("Lemma 1", "raise K")
+    if case == "no sampling-aware gain":
+        path = _write(tmp_path / "slow.toml", "dt = 1.0\nduration = 10.0\n")
+        return ["simulate", str(path)], ("no sampling-aware K exists at dt = 1 s", "use dt ≤")
     if case == "invalid TOML":
         path = _write(tmp_path / "broken.toml", "duration = = 1\n")
         return ["simulate", str(path)], ("not valid TOML", "broken.toml")
@@ -333,7 +333,7 @@ BAD_SIMULATE = (
     "unknown controller",
     "no effort limits",
     "floating joint",
-    "Lemma 1",
+    "no sampling-aware gain",
     "invalid TOML",
     "unwritable out",
     "non-number omega_n",

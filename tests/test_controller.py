@@ -14,6 +14,8 @@ from elbowsat.exceptions import InvalidGainError, NonFiniteError, RobotError, Sh
 
 SECTION4_THETA_HAT0 = np.array([0.21, 0.04, 0.06, 0.35, 0.10])
 PAPER = {"K": np.array([15.0, 3.0]), "Lambda": 1.0, "Gamma": 0.2, "k1": 1.0, "k2": 0.03, "k3": 5.0}
+#: Section 4's gains, which the hand computations below use (the elbow's defaults are the generic ones).
+SECTION4 = elbowsat.AdaptiveSaturatedGains.paper()
 
 
 @pytest.fixture(scope="module")
@@ -53,9 +55,9 @@ def test_section4_never_saturates(section4_result):
 
 
 def test_paper_regressor_starts_from_half_of_table1(elbow):
-    controller = elbowsat.AdaptiveSaturatedController(elbow, regressor="paper")
+    controller = elbowsat.AdaptiveSaturatedController(elbow, regressor="paper", gains=SECTION4)
     np.testing.assert_allclose(controller.state.theta_hat, SECTION4_THETA_HAT0, rtol=5e-16, atol=0)
-    scenario = elbowsat.Scenario.from_dict({"controller": {"regressor": "paper"}})
+    scenario = elbowsat.Scenario.from_dict({"controller": {"regressor": "paper", "theta_hat0_scale": 0.5}})
     built = scenario.build().controller
     np.testing.assert_allclose(built.state.theta_hat, SECTION4_THETA_HAT0, rtol=5e-16, atol=0)
 
@@ -159,7 +161,7 @@ def _compare(state, expected, rtol):
 
 def test_first_update_by_hand(elbow, analytic_elbow):
     """From reset η = 0, so Φ = 0 and v = Ψ0⁻¹ (Y θ̂ − K r) with Y typed from ERRATA 2."""
-    controller = elbowsat.AdaptiveSaturatedController(elbow, regressor="paper")
+    controller = elbowsat.AdaptiveSaturatedController(elbow, regressor="paper", gains=SECTION4)
     q, v = np.array([0.3, -0.4]), np.array([0.5, 0.2])
     q_d, v_d, a_d = np.array([0.1, 0.2]), np.array([0.3, -0.1]), np.array([1.0, 2.0])
     u = controller.update(q, v, q_d, v_d, a_d)
@@ -186,7 +188,7 @@ def test_first_update_by_hand(elbow, analytic_elbow):
 
 def test_first_update_by_hand_with_nominal_scaling(elbow, analytic_elbow):
     """Ψ0 ≠ I and K, Λ, Γ non-scalar: v = Ψ0⁻¹ (Y θ̂ − K r) entry by entry."""
-    gains = elbowsat.AdaptiveSaturatedGains(
+    gains = elbowsat.AdaptiveSaturatedGains.paper(
         K=(10.0, 4.0), Psi0=(2.0, 0.5), Lambda=(2.0, 3.0), Gamma=(0.1, 0.2, 0.3, 0.4, 0.5)
     )
     controller = elbowsat.AdaptiveSaturatedController(elbow, regressor="paper", gains=gains, dt=0.002)
@@ -207,7 +209,7 @@ def test_first_update_by_hand_with_nominal_scaling(elbow, analytic_elbow):
 
 def test_saturating_updates_by_hand(elbow, analytic_elbow, rng):
     """Several saturating samples of the printed law: δ, η of (16), Φ of (24), ζ̂ of (28), the robust term of (26)."""
-    controller = elbowsat.LiteralAdaptiveSaturatedController(elbow, regressor="paper")
+    controller = elbowsat.LiteralAdaptiveSaturatedController(elbow, regressor="paper", gains=SECTION4)
     hand = HandController(
         analytic_elbow,
         K=(15.0, 3.0),
@@ -411,7 +413,7 @@ def test_explicit_theta_hat0_is_used(elbow):
 
 
 def test_describe_records_the_settings(elbow):
-    info = elbowsat.AdaptiveSaturatedController(elbow, regressor="paper").describe()
+    info = elbowsat.AdaptiveSaturatedController(elbow, regressor="paper", gains=SECTION4).describe()
     assert info["n_params"] == 5
     assert info["regressor"] == "ElbowPaperRegressor"
     assert info["gains"]["K"] == [15.0, 3.0]

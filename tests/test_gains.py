@@ -1,10 +1,11 @@
-"""Gains: frozen, validated when built, the paper's Section 4 values on the elbow."""
+"""Gains: frozen, validated when built, sampling-aware defaults on every model, the paper's in Section 4's file."""
 
 from __future__ import annotations
 
 import dataclasses
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import elbowsat
@@ -21,59 +22,85 @@ def test_gains_are_frozen():
 
 
 def test_vector_gains_are_read_only():
-    gains = AdaptiveSaturatedGains()
+    gains = AdaptiveSaturatedGains(K=(15.0, 3.0))
     with pytest.raises(ValueError, match="read-only"):
         gains.K[0] = 100.0
 
 
-def test_defaults_are_section4():
+def test_paper_gains_are_section4_and_live_in_its_scenario_file():
     g = AdaptiveSaturatedGains.paper()
     np.testing.assert_array_equal(g.K, [15.0, 3.0])
-    np.testing.assert_array_equal(g.Lambda, [1.0])
-    np.testing.assert_array_equal(g.Gamma, [0.2])
-    np.testing.assert_array_equal(g.Psi0, [1.0])
+    assert float(g.Lambda) == 1.0 and float(g.Gamma) == 0.2 and float(g.Psi0) == 1.0
     assert (g.k1, g.k2, g.k3, g.k4, g.k5, g.b) == (1.0, 0.03, 5.0, 2.0, 0.1, 2.0)
     assert g.theta_hat0_scale == 0.5
     assert g.nominal_scale == 0.75
     assert g.zeta_hat0 == 0.0
+    # the shipped Section 4 scenario builds exactly these gains; no other elbow file holds them
+    controller = elbowsat.load_scenario().build().controller
+    assert controller.gains.to_dict() == g.to_dict()
 
 
-def test_for_model_on_the_elbow_is_the_paper(elbow):
-    g = AdaptiveSaturatedGains.for_model(elbow.model)
-    np.testing.assert_array_equal(g.K, [15.0, 3.0])
-    np.testing.assert_array_equal(g.Lambda, [1.0])
-    np.testing.assert_array_equal(g.Gamma, [0.2])
-    assert g.theta_hat0_scale == 0.5
-    controller = elbowsat.AdaptiveSaturatedController(elbow)
-    np.testing.assert_array_equal(controller.K, [15.0, 3.0])
-    np.testing.assert_array_equal(controller.Lambda, [1.0, 1.0])
+def test_the_elbow_gets_the_generic_sampling_aware_defaults(elbow, analytic_elbow):
+    """On the elbow the rule gives K = 60 m_min (≈ the paper's (15, 3)), Λ = 5 and θ̂(0) = θ, like any URDF."""
+    controller = elbowsat.AdaptiveSaturatedController(elbow, dt=0.001)
+    t1, t2, t3 = analytic_elbow.theta[:3]
+    det_min = t1 * t3 - t3**2 - t2**2
+    m_min = np.array([det_min / t3, det_min / (t1 + 2 * t2)])  # from eq. (53), at cos q2 = ±1
+    np.testing.assert_allclose(controller.K, 60 * m_min, rtol=1e-2)
+    np.testing.assert_array_equal(controller.Lambda, [5.0, 5.0])
+    assert controller.gains.theta_hat0_scale == 1.0
+    assert 0 < controller.Gamma.max() <= 3.0
+    # the leakages of (27) and (28) are the paper's: Γ k2 = 0.2 × 0.03 at the rule's Γ = 3, k2 k3 = 0.03 × 5
+    assert controller.gains.k2 == pytest.approx(0.006 / 3)
+    assert controller.gains.k2 * controller.gains.k3 == pytest.approx(0.15)
 
 
 def test_for_model_overrides(elbow):
     g = AdaptiveSaturatedGains.for_model(elbow.model, K=(20.0, 4.0), b=3.0)
     np.testing.assert_array_equal(g.K, [20.0, 4.0])
     assert g.b == 3.0
+    assert g.complete
 
 
-@pytest.mark.parametrize("name", ["ur5", "panda"])
-def test_for_model_on_other_arms_meets_lemma1(robots, name):
+@pytest.mark.parametrize("dt", [0.0005, 0.001, 0.002, 0.01])
+@pytest.mark.parametrize("name", ["planar_elbow", "ur5", "panda"])
+def test_defaults_keep_the_sampling_margins(robots, name, dt, rng, random_configuration):
+    """Δt K_i / m_i ≤ 0.1 at the rule's sampled configurations, within 25 % at fresh random ones; Δt Λ ≤ 0.05."""
     model = robots[name].model
-    g = AdaptiveSaturatedGains.for_model(model)
-    resolved = g.resolved(model.nv, 10 * model.nv)
-    assert resolved["K"].shape == (model.nv,)
-    assert 2 * resolved["K"].min() > resolved["Psi0"].max()
-    assert g.theta_hat0_scale == 1.0
+    controller = elbowsat.AdaptiveSaturatedController(robots[name], dt=dt)
+    data = model.createData()
+    for _ in range(30):
+        q = random_configuration(model, rng)
+        m = 1.0 / np.diag(np.array(pin.computeMinverse(model, data, q)))
+        assert np.all(dt * controller.K / m <= 0.125)
+    assert np.all(dt * controller.Lambda <= 0.05 + 1e-12)
 
 
-@pytest.mark.parametrize(("K", "Psi0"), [(0.4, 1.0), ((15.0, 0.5), 1.0), (3.0, (1.0, 6.0)), (0.5, 1.0)])
-def test_lemma1_violation_is_rejected(K, Psi0):
-    with pytest.raises(InvalidGainError, match="Lemma 1"):
-        AdaptiveSaturatedGains(K=K, Psi0=Psi0)
+def test_no_sampling_aware_gain_is_a_clear_error(robots):
+    """At dt = 1 s no K is both stable in the lightest pose and useful in the heaviest: the error names the joint."""
+    with pytest.raises(InvalidGainError, match=r"no sampling-aware K exists at dt = 1 s for joint '.+'.*use dt ≤"):
+        elbowsat.AdaptiveSaturatedController(robots["panda"], dt=1.0)
 
 
-def test_lemma1_boundary_just_inside_is_accepted():
-    g = AdaptiveSaturatedGains(K=0.5000001, Psi0=1.0)
-    assert 2 * g.K.min() > g.Psi0.max()
+def test_a_user_gain_that_breaks_the_margin_is_kept_with_a_warning(elbow):
+    from elbowsat.exceptions import SamplingMarginWarning
+
+    with pytest.warns(SamplingMarginWarning, match=r"joint 'elbow' gives Δt·K/m = .* over the margin 0.1"):
+        controller = elbowsat.AdaptiveSaturatedController(elbow, dt=0.01, gains=AdaptiveSaturatedGains(K=10.0))
+    np.testing.assert_array_equal(controller.K, [10.0, 10.0])
+
+
+@pytest.mark.parametrize(("K", "Psi0"), [(0.2, 1.0), (0.4, 1.0), ((15.0, 0.5), 1.0), (3.0, (1.0, 6.0))])
+def test_lemma1_holds_for_every_positive_K(elbow, K, Psi0):
+    """ERRATA 14: the printed 2 λmin(K) > λmax(Ψ0) is not needed; K ≻ 0 is the only condition."""
+    gains = AdaptiveSaturatedGains(K=K, Psi0=Psi0)
+    controller = elbowsat.AdaptiveSaturatedController(elbow, gains=gains)
+    assert np.all(controller.K > 0)
+
+
+def test_a_scenario_with_K_0_2_on_the_elbow_is_accepted():
+    setup = elbowsat.Scenario.from_dict({"controller": {"K": 0.2}, "duration": 0.01}).build()
+    np.testing.assert_array_equal(setup.controller.K, [0.2, 0.2])
 
 
 @pytest.mark.parametrize("name", ["Lambda", "K", "Gamma", "Psi0", "k1", "k2", "k3", "k4", "k5", "nominal_scale"])
@@ -81,6 +108,12 @@ def test_lemma1_boundary_just_inside_is_accepted():
 def test_non_positive_or_non_finite_gains_are_rejected(name, value):
     with pytest.raises(InvalidGainError, match=f"{name} must be positive"):
         AdaptiveSaturatedGains(**{name: value})
+
+
+def test_one_entry_list_is_not_broadcast(elbow):
+    """A scalar is the same on every joint; a list must have one entry per joint (K = [15.0] is refused)."""
+    with pytest.raises(ShapeError, match="K must be a scalar or have 2 entries"):
+        elbowsat.AdaptiveSaturatedController(elbow, gains=AdaptiveSaturatedGains(K=[15.0]))
 
 
 def test_one_negative_entry_is_rejected():
@@ -117,10 +150,10 @@ def test_matrix_gain_is_rejected():
 @pytest.mark.parametrize(
     ("gains", "pattern"),
     [
-        ({"K": (15.0, 3.0, 3.0)}, "K must have length 2"),
-        ({"Lambda": (1.0, 1.0, 1.0)}, "Lambda must have length 2"),
-        ({"Psi0": (1.0, 1.0, 1.0)}, "Psi0 must have length 2"),
-        ({"Gamma": (0.2, 0.2)}, "Gamma must have length 5"),
+        ({"K": (15.0, 3.0, 3.0)}, "K must be a scalar or have 2 entries"),
+        ({"Lambda": (1.0, 1.0, 1.0)}, "Lambda must be a scalar or have 2 entries"),
+        ({"Psi0": (1.0, 1.0, 1.0)}, "Psi0 must be a scalar or have 2 entries"),
+        ({"Gamma": (0.2, 0.2)}, "Gamma must be a scalar or have 5 entries"),
     ],
 )
 def test_wrong_length_for_the_model_fails_at_construction(elbow, gains, pattern):
@@ -129,9 +162,9 @@ def test_wrong_length_for_the_model_fails_at_construction(elbow, gains, pattern)
 
 
 def test_scalar_gains_broadcast(elbow):
-    gains = AdaptiveSaturatedGains(K=7.0, Lambda=2.0, Gamma=0.5, Psi0=1.5)
+    gains = AdaptiveSaturatedGains(K=4.0, Lambda=2.0, Gamma=0.5, Psi0=1.5)
     controller = elbowsat.AdaptiveSaturatedController(elbow, regressor="paper", gains=gains)
-    np.testing.assert_array_equal(controller.K, [7.0, 7.0])
+    np.testing.assert_array_equal(controller.K, [4.0, 4.0])
     np.testing.assert_array_equal(controller.Lambda, [2.0, 2.0])
     np.testing.assert_array_equal(controller.Psi0, [1.5, 1.5])
     np.testing.assert_array_equal(controller.Gamma, np.full(5, 0.5))

@@ -1,4 +1,4 @@
-"""The model reference (16) and Lemma 1's bound (19).
+"""The model reference (16) and Lemma 1's bound, as it holds for every K ≻ 0 (ERRATA 14) and as printed (19).
 
 D0 and C0 are checked against 0.75 × the true model's D and C (ERRATA 12), computed here from
 the unscaled model; the bound is checked by integrating (16) in the test itself.
@@ -18,10 +18,15 @@ from elbowsat.inertial import scaled_model
 ROBOT_NAMES = ("planar_elbow", "ur5", "panda")
 
 
-def _alpha(d_m, d_M, K, Psi0):
-    """Lemma 1's gain (19), typed from the paper."""
+def _alpha19(d_m, d_M, K, Psi0):
+    """Lemma 1's gain (19) as printed, typed from the paper."""
     lam_K, lam_Psi = np.min(K), np.max(Psi0)
     return math.sqrt(d_M * lam_Psi / (d_m * (2 * lam_K - lam_Psi)))
+
+
+def _alpha(d_m, d_M, K, Psi0):
+    """Lemma 1's gain for every K ≻ 0, typed from ERRATA 14: √(d_M/d_m) λmax(Ψ0)/λmin(K)."""
+    return math.sqrt(d_M / d_m) * np.max(Psi0) / np.min(K)
 
 
 def _D_and_C(model, q, v):
@@ -49,7 +54,8 @@ def test_derivative_solves_eq16_with_three_quarters_of_the_model(robots, name, r
 
 def test_elbow_reference_uses_three_quarters_of_eq53(elbow, analytic_elbow, rng):
     K, Psi0 = np.array([15.0, 3.0]), np.ones(2)
-    reference = elbowsat.AdaptiveSaturatedController(elbow).model_reference
+    gains = elbowsat.AdaptiveSaturatedGains.paper()
+    reference = elbowsat.AdaptiveSaturatedController(elbow, gains=gains).model_reference
     for _ in range(20):
         q, v, eta, delta = (rng.uniform(-3, 3, 2) for _ in range(4))
         D0, C0 = 0.75 * analytic_elbow.D(q), 0.75 * analytic_elbow.C(q, v)
@@ -104,7 +110,8 @@ def _piecewise_random_delta(rng, nv, bound, hold, duration):
     ("K", "Psi0"),
     [
         ((15.0, 3.0), (1.0, 1.0)),  # Section 4
-        ((0.6, 0.6), (1.0, 1.0)),  # close to Lemma 1's limit 2 λmin(K) = λmax(Ψ0)
+        ((0.6, 0.6), (1.0, 1.0)),  # close to the printed limit 2 λmin(K) = λmax(Ψ0)
+        ((0.2, 0.3), (1.0, 1.0)),  # below it: (19) gives nothing, ERRATA 14 still bounds η
         ((2.0, 4.0), (1.5, 3.0)),
     ],
 )
@@ -127,9 +134,10 @@ def test_lemma1_bound_along_a_prescribed_motion_of_the_elbow(elbow, rng, K, Psi0
     assert norms.max() <= alpha * sup_delta
 
 
-def test_lemma1_bound_along_a_prescribed_motion_of_ur5(robots, rng):
+@pytest.mark.parametrize("k", [5.0, 0.1])  # 0.1: far below the printed 2 λmin(K) > λmax(Ψ0)
+def test_lemma1_bound_along_a_prescribed_motion_of_ur5(robots, rng, k):
     model = robots["ur5"].model
-    K, Psi0 = np.full(6, 5.0), np.ones(6)
+    K, Psi0 = np.full(6, k), np.ones(6)
     reference = elbowsat.ModelReference(scaled_model(model, 0.75), K, Psi0)
     q0 = np.array([0.0, -1.2, 1.2, -1.5, -1.5, 0.0])
     amplitude, rate = rng.uniform(0.2, 0.6, 6), rng.uniform(0.5, 2.0, 6)
@@ -165,22 +173,27 @@ def test_eta_decays_without_input(elbow):
     ("K", "Psi0"),
     [((0.5, 3.0), (1.0, 1.0)), ((0.4, 0.4), (1.0, 1.0)), ((3.0, 3.0), (1.0, 6.0)), ((1.0,), (2.5,))],
 )
-def test_lemma1_gain_is_infinite_when_the_condition_fails(K, Psi0):
-    assert elbowsat.lemma1_gain(0.1, 1.0, np.array(K), np.array(Psi0)) == math.inf
+def test_printed_gain_is_infinite_where_its_condition_fails_and_errata14_is_finite(K, Psi0):
+    K, Psi0 = np.array(K), np.array(Psi0)
+    assert elbowsat.lemma1_gain_printed(0.1, 1.0, K, Psi0) == math.inf
+    assert elbowsat.lemma1_gain(0.1, 1.0, K, Psi0) == pytest.approx(_alpha(0.1, 1.0, K, Psi0), rel=1e-14)
 
 
 @pytest.mark.parametrize(
     ("d_m", "d_M", "K", "Psi0"),
     [(0.02, 0.6, (15.0, 3.0), (1.0, 1.0)), (1.0, 1.0, (1.0,), (1.0,)), (0.5, 2.0, (2.0, 7.0), (0.5, 1.5))],
 )
-def test_lemma1_gain_matches_eq19(d_m, d_M, K, Psi0):
+def test_lemma1_gains_match_their_formulas_and_errata14_is_never_weaker(d_m, d_M, K, Psi0):
     K, Psi0 = np.array(K), np.array(Psi0)
     assert elbowsat.lemma1_gain(d_m, d_M, K, Psi0) == pytest.approx(_alpha(d_m, d_M, K, Psi0), rel=1e-14)
+    assert elbowsat.lemma1_gain_printed(d_m, d_M, K, Psi0) == pytest.approx(_alpha19(d_m, d_M, K, Psi0), rel=1e-14)
+    assert elbowsat.lemma1_gain(d_m, d_M, K, Psi0) <= elbowsat.lemma1_gain_printed(d_m, d_M, K, Psi0) * (1 + 1e-12)
 
 
 def test_lemma1_unit_case():
-    """d_m = d_M = 1, K = 1, Ψ0 = 1: α = sqrt(1 / (2 − 1)) = 1."""
+    """d_m = d_M = 1, K = 1, Ψ0 = 1: both forms give α = 1 (ε = 1 is the best weight there)."""
     assert elbowsat.lemma1_gain(1.0, 1.0, np.array([1.0]), np.array([1.0])) == pytest.approx(1.0)
+    assert elbowsat.lemma1_gain_printed(1.0, 1.0, np.array([1.0]), np.array([1.0])) == pytest.approx(1.0)
 
 
 def _check_run_against_lemma1(result, D0_of, K, Psi0):
@@ -200,8 +213,8 @@ def test_lemma1_bound_along_section4(section4_result, analytic_elbow):
 
 
 def test_lemma1_bound_along_a_saturating_run(elbow):
-    """A run in which the bounds do bind (δ ≠ 0, η ≠ 0): Section 4 with Λ = 5 and θ̂(0) = θ."""
-    gains = elbowsat.AdaptiveSaturatedGains(Lambda=5.0, Gamma=3.0, theta_hat0_scale=1.0)
+    """A run in which the bounds do bind (δ ≠ 0, η ≠ 0): Section 4's move with the elbow's defaults."""
+    gains = elbowsat.AdaptiveSaturatedGains()
     controller = elbowsat.AdaptiveSaturatedController(elbow, gains=gains)
     plant = elbowsat.Plant(elbow, input_scaling=1.3, disturbance=0.01, rng=np.random.default_rng(0))
     trajectory = elbowsat.Cubic(elbow.model, [0.0, 0.0], [1.0, 2.0], 1.0)

@@ -206,7 +206,7 @@ def _raise_each(tmp_path, continuous_urdf):
         lambda: elbowsat.load_robot(floating),
         lambda: elbowsat.load_robot(broken),
         lambda: elbowsat.load_robot(continuous_urdf),
-        lambda: elbowsat.AdaptiveSaturatedGains(K=0.4, Psi0=1.0),
+        lambda: elbowsat.AdaptiveSaturatedGains(K=-0.4, Psi0=1.0),
         lambda: elbowsat.AdaptiveSaturatedController(elbow, regressor="paper").update(np.zeros(3), z, z, z, z),
         lambda: elbowsat.AdaptiveSaturatedController(elbow, regressor="paper").update(
             np.array([np.nan, 0.0]), z, z, z, z

@@ -90,7 +90,7 @@ def test_closed_loop_records_consistent_series(elbow):
         np.testing.assert_allclose(result.v_d[k], ref.v)
         np.testing.assert_allclose(result.a_d[k], ref.a)
     np.testing.assert_allclose(result.p, result.q - result.q_d, atol=1e-15)
-    np.testing.assert_allclose(result.r, (result.v - result.v_d) + result.p, atol=1e-15)  # Λ = I
+    np.testing.assert_allclose(result.r, (result.v - result.v_d) + controller.Lambda * result.p, atol=1e-15)
     np.testing.assert_allclose(result.delta, result.u - result.v_cmd, atol=1e-12)
     assert np.all(np.abs(result.w) <= 0.01)
     np.testing.assert_array_equal(result.q[0], [0.0, 0.0])

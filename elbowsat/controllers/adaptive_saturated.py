@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import fields
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -96,14 +96,16 @@ class AdaptiveSaturatedController(Controller):
         nominal: pin.Model | None = None,
     ) -> None:
         super().__init__(model, dt=dt, torque_limit=torque_limit)
-        self.gains = gains if gains is not None else AdaptiveSaturatedGains.for_model(self.model)
         self.regressor = regressor if isinstance(regressor, Regressor) else make_regressor(self.model, regressor)
+        given = gains if gains is not None else AdaptiveSaturatedGains()
+        self.gains = given if given.complete else given.completed(self.model, dt=self.dt, regressor=self.regressor)
         g = self.gains.resolved(self.nv, self.regressor.count)
         self.Lambda, self.K, self.Psi0, self.Gamma = g["Lambda"], g["K"], g["Psi0"], g["Gamma"]
         self._Psi0_inv = 1.0 / self.Psi0
         self._Psi0_inv_max = float(np.max(self._Psi0_inv))
         # (27) by implicit Euler: θ̂⁺ = M (θ̂ − Δt Γ Yᵀ z⁺), M = (I + Δt Γ k2)⁻¹ (diagonal)
-        self._leak = 1.0 / (1.0 + self.dt * self.Gamma * self.gains.k2)
+        self._k2, self._k3 = cast(float, self.gains.k2), cast(float, self.gains.k3)  # set: the gains are complete
+        self._leak = 1.0 / (1.0 + self.dt * self.Gamma * self._k2)
         self._dt_Gamma_leak = self.dt * self.Gamma * self._leak
         self._theta_hat0 = self.gains.initial_estimate(self.regressor, self.model)
         self.nominal = nominal if nominal is not None else scaled_model(self.model, self.gains.nominal_scale)
@@ -288,7 +290,9 @@ class AdaptiveSaturatedController(Controller):
         self.eta, self.theta_hat = self.implicit_step(maps, Y, z + self.eta, delta)  # (16), (27)
         if Phi != 0.0 or self.zeta_hat != 0.0:
             z_norm = _norm(z)
-            rate = k.k1 * _ratio(z_norm**2 * Phi, z_norm + self.epsilon(Phi)) - k.k2 * k.k3 * self.zeta_hat  # (28)
+            rate = (
+                k.k1 * _ratio(z_norm**2 * Phi, z_norm + self.epsilon(Phi)) - self._k2 * self._k3 * self.zeta_hat
+            )  # (28)
             self.zeta_hat = min(max(self.zeta_hat + dt * rate, 0.0), self._zeta_bar)
 
     def implicit_step(

@@ -126,7 +126,7 @@ class Controller(ABC):
         from elbowsat.controllers.gains import AdaptiveSaturatedGains
 
         passed = {key: options.pop(key) for key in cls.constructor_options if key in options}
-        return {"gains": AdaptiveSaturatedGains.for_model(robot.model, **options), **passed}
+        return {"gains": AdaptiveSaturatedGains(**options), **passed}  # the controller completes them
 
     @classmethod
     def _check_options(cls, options: Mapping[str, Any]) -> None:

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import broadcast, gain_values
+from elbowsat.controllers.sampling import K_MARGIN
 from elbowsat.exceptions import InvalidGainError
 from elbowsat.inertial import scaled_model
 from elbowsat.robots import Robot
@@ -38,7 +39,9 @@ class ComputedTorqueController(Controller):
         model: A :class:`~elbowsat.robots.Robot` or a ``pinocchio.Model``.
         dt: Control period in s.
         torque_limit: Bound ū in N·m; default: the robot's.
-        omega_n: Natural frequency ω_n of the error dynamics in rad/s: K_p = ω_n², K_d = 2ω_n.
+        omega_n: Natural frequency ω_n of the error dynamics in rad/s: K_p = ω_n², K_d = 2ω_n; default
+            min(10, 0.05/Δt), which keeps Δt K_d within the r-loop's margin of
+            :mod:`elbowsat.controllers.sampling`.
         nominal_scale: Inertial parameters of the nominal model as a fraction of the URDF's.
         inverse_model: Model whose inverse dynamics are used; default: the nominal model.
         input_scaling: Diagonal of the input scaling the law divides by (v = Ψ⁻¹ RNEA); default 1.
@@ -53,12 +56,14 @@ class ComputedTorqueController(Controller):
         *,
         dt: float = 0.001,
         torque_limit: ArrayLike | None = None,
-        omega_n: float = DEFAULT_NATURAL_FREQUENCY,
+        omega_n: float | None = None,
         nominal_scale: float = 0.75,
         inverse_model: pin.Model | None = None,
         input_scaling: ArrayLike = 1.0,
     ) -> None:
         super().__init__(model, dt=dt, torque_limit=torque_limit)
+        if omega_n is None:  # the sampling-aware rule: Δt K_d = 2 Δt ω_n within the r-loop's margin
+            omega_n = min(DEFAULT_NATURAL_FREQUENCY, K_MARGIN / (2.0 * self.dt))
         for name, value in (("omega_n", omega_n), ("nominal_scale", nominal_scale)):
             value = float(gain_values(value, name, scalar=True))
             if not (np.isfinite(value) and value > 0):

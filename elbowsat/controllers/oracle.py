@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from elbowsat.controllers.computed_torque import DEFAULT_NATURAL_FREQUENCY, ComputedTorqueController
+from elbowsat.controllers.computed_torque import ComputedTorqueController
 from elbowsat.exceptions import ScenarioError
 from elbowsat.robots import Robot
 
@@ -34,9 +34,7 @@ class OracleController(ComputedTorqueController):
     is_reference = True
 
     @classmethod
-    def for_plant(
-        cls, plant: Plant, *, dt: float = 0.001, omega_n: float = DEFAULT_NATURAL_FREQUENCY
-    ) -> OracleController:
+    def for_plant(cls, plant: Plant, *, dt: float = 0.001, omega_n: float | None = None) -> OracleController:
         """The oracle of ``plant``: its true model (payload included), its Ψ and its bounds."""
         return cls(
             plant.robot,
@@ -53,7 +51,7 @@ class OracleController(ComputedTorqueController):
         if plant is None:
             raise ScenarioError("the oracle needs the true plant: build it from a scenario or with for_plant()")
         return {
-            "omega_n": options.get("omega_n", DEFAULT_NATURAL_FREQUENCY),
+            "omega_n": options.get("omega_n"),
             "inverse_model": plant.model,
             "input_scaling": plant.input_scaling,
         }

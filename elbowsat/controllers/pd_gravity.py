@@ -48,7 +48,8 @@ class PDGravityController(Controller):
         gains: AdaptiveSaturatedGains | None = None,
     ) -> None:
         super().__init__(model, dt=dt, torque_limit=torque_limit)
-        self.gains = gains if gains is not None else AdaptiveSaturatedGains.for_model(self.model)
+        given = gains if gains is not None else AdaptiveSaturatedGains()
+        self.gains = given if given.complete else given.completed(self.model, dt=self.dt)
         self.Lambda = broadcast(self.gains.Lambda, self.nv, "Lambda")
         self.K = broadcast(self.gains.K, self.nv, "K")
         self.nominal = scaled_model(self.model, self.gains.nominal_scale)

@@ -10,9 +10,14 @@ The regressor is evaluated on the desired trajectory, not on the measured state 
 
 with p = q ⊖ q_d and r = ṗ + Λp. The PD feedback is K r = K ṗ + KΛ p (K_v = K, K_p = KΛ) and
 k_a ‖p‖² r is the nonlinear term that dominates the mismatch Y θ − Y_d θ, which grows with ‖p‖ and
-‖p‖². Λ, K, Γ, θ̂(0) and the regressor's parameters are those of ``proposed``. That mismatch is made
-of Christoffel terms, whose scale is the inertia, so k_a defaults to 2 λmax(D(q_mid)) per second per
-rad² (D of the URDF at the middle of the joint ranges): 1.31 on the elbow, 9.2 on UR5, 7.0 on Panda.
+‖p‖². Λ, K, Γ, θ̂(0) and the regressor's parameters are those of ``proposed``.
+
+The paper's stability condition asks k_a to dominate the Lipschitz constants of the mismatch, which
+are not known in closed form for a generic arm, so two scalings are natural: the inertia scale of the
+Christoffel terms, 2 λmax(D(q_mid)) (D of the URDF at the middle of the joint ranges), and the
+feedback's own scale λmax(K) (the choice of the first comparisons here). Under saturation the stronger
+term is the better one on the binding elbow cases (k_a = 15 against 1.31 there), so k_a defaults to the
+larger of the two, never the weaker: max(2 λmax(D(q_mid)), λmax(K)) in N·m·s/rad³.
 """
 
 from __future__ import annotations
@@ -42,7 +47,8 @@ class SadeghHorowitzController(SlotineLiController):
         torque_limit: Bound ū in N·m; default: the robot's.
         gains: Gains whose Λ, K, Γ and θ̂(0) are used; default as ``proposed``.
         regressor: As for :class:`~elbowsat.controllers.slotine_li.SlotineLiController`.
-        ka: Gain k_a ≥ 0 of the nonlinear term, in N·m·s/rad³; default 2 λmax(D(q_mid)) (see above).
+        ka: Gain k_a ≥ 0 of the nonlinear term, in N·m·s/rad³; default max(2 λmax(D(q_mid)), λmax(K))
+            (see above).
     """
 
     name = "sadegh-horowitz"
@@ -60,7 +66,7 @@ class SadeghHorowitzController(SlotineLiController):
         ka: float | None = None,
     ) -> None:
         super().__init__(model, dt=dt, torque_limit=torque_limit, gains=gains, regressor=regressor)
-        self.ka = default_ka(self.model) if ka is None else float(gain_values(ka, "ka", scalar=True))
+        self.ka = default_ka(self.model, self.K) if ka is None else float(gain_values(ka, "ka", scalar=True))
         if not (np.isfinite(self.ka) and self.ka >= 0):
             raise InvalidGainError(f"ka must be non-negative, got {ka}")
 
@@ -86,8 +92,14 @@ class SadeghHorowitzController(SlotineLiController):
         return {**super().describe(), "ka": self.ka}
 
 
-def default_ka(model: pin.Model) -> float:
-    """2 λmax(D(q_mid)) of the URDF's model, the default k_a (numerically, in N·m·s/rad³)."""
+def default_ka(model: pin.Model, K: ArrayLike | None = None) -> float:
+    """The default k_a, max(2 λmax(D(q_mid)), λmax(K)), in N·m·s/rad³ (numerically).
+
+    Args:
+        model: The URDF's model, for D(q_mid) at the middle of the joint ranges.
+        K: Diagonal of K, shape (nv,); None leaves only the inertia term.
+    """
     data = model.createData()
     upper = pin.crba(model, data, configuration_from_unit(model, np.full(model.nv, 0.5)))
-    return 2.0 * float(np.linalg.eigvalsh(np.triu(upper) + np.triu(upper, 1).T).max())
+    inertia = 2.0 * float(np.linalg.eigvalsh(np.triu(upper) + np.triu(upper, 1).T).max())
+    return max(inertia, float(np.max(K))) if K is not None else inertia

@@ -1,0 +1,234 @@
+r"""Sampling-aware default gains: K, Λ and Γ from a model's inertia, its regressor and the period Δt.
+
+Every controller runs at a period Δt with the torque held in between, and three of its loops are
+sampled (the margins are those of a forward-Euler step of each loop, the worst case of the laws
+here):
+
+* the r-loop D ṙ = −K r of (5) and (26): per joint, with m_i the effective inertia of joint i
+  (1 / (D⁻¹)_ii, the other joints free), r_{k+1} = (1 − Δt K_i/m_i) r_k, stable for
+  Δt K_i/m_i < 2 and monotone below 1. The rule keeps
+
+  .. math:: \Delta t\,K_i / m_{i,\min} \le 0.1
+
+  at the lightest configuration of the joint; the coupling between joints (λmax(D⁻¹K) against
+  max_i K_i/m_i) measured 1.6–3.4 over example-robot-data, so Δt λmax(D⁻¹K) ≤ 0.34 < 1;
+* the sliding surface r = ṗ + Λp: Δt Λ_i ≤ 0.05;
+* the adaptation loop of (27) (or Slotine–Li's θ̂): with D ṙ = Y θ̃ − K r and the estimate error
+  moving as θ̃̇ = −Γ Yᵀ r, the two form an oscillator of frequency
+  ω_a = √λmax(Γ Yᵀ D⁻¹ Y), which grows with the regressor's scale over the inertia. The rule
+  keeps Δt ω_a ≤ 0.5 over the sampled states.
+
+The defaults are then, per joint,
+
+.. math::
+    K_i = m_{i,\min}\,\mathrm{clip}\Big(60\,\mathrm{s^{-1}},\ \frac{0.1\,\mathrm{s^{-1}}}{m_{i,\min}/m_{i,\max}},
+          \ \frac{0.1}{\Delta t}\Big), \qquad
+    \Lambda = \min\Big(5\,\mathrm{s^{-1}}, \frac{0.05}{\Delta t}\Big), \qquad
+    \Gamma = \min\Big(3, \frac{0.5^2}{\Delta t^2\,\lambda^*}\Big),
+    \quad \lambda^* = \max_k \lambda_{\max}\big(D^{-1} Y Y^\top\big)
+
+over 64 Halton configurations in the joint ranges, with q̇ = ω and ω̇ in [−1, 1] (rad/s, rad/s²).
+The lower end of the clip makes K useful at the heaviest configuration: K_i / m_i,max ≥ 0.1 s⁻¹, a
+time constant of at most 10 s. Where the two ends cross (a joint whose effective inertia spans a
+ratio m_min/m_max below Δt in seconds), no sampling-aware K exists: construction fails, naming the
+joint, and the largest Δt that works is m_min/m_max seconds. On the elbow at 1 kHz this rule gives
+K = (14.8, 3.06), the paper's (15, 3); on Panda and UR5 it keeps Γ = 3.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from elbowsat.configurations import configuration_from_unit, halton_points
+from elbowsat.exceptions import InvalidGainError
+from elbowsat.regressor import Regressor
+
+__all__ = [
+    "GAMMA_MARGIN",
+    "K_MARGIN",
+    "LAMBDA_MARGIN",
+    "GainScales",
+    "default_gains",
+    "gain_scales",
+    "joint_names",
+    "margin_warnings",
+]
+
+#: Bandwidth K_i / m_i,min of the r-loop that the rule aims for [1/s].
+K_PER_INERTIA = 60.0
+#: Largest Δt K_i / m_i,min (the r-loop's margin).
+K_MARGIN = 0.1
+#: Smallest K_i / m_i,max [1/s]: the r-loop's time constant in the heaviest pose stays under 10 s.
+USEFUL_BANDWIDTH = 0.1
+#: Λ the rule aims for [1/s], and the largest Δt Λ.
+LAMBDA = 5.0
+LAMBDA_MARGIN = 0.05
+#: Γ the rule aims for (Γ = 3 I settles every adaptive law on unsaturated UR5 and Panda moves), and the
+#: largest Δt ω_a of the adaptation loop.
+GAMMA = 3.0
+GAMMA_MARGIN = 0.5
+#: States over which the scales are taken.
+SAMPLES = 64
+
+
+class GainScales(NamedTuple):
+    """The scales of a model that the sampling-aware rule reads.
+
+    Attributes:
+        m_min: Smallest effective inertia 1/(D⁻¹)_ii of each joint over the sampled
+            configurations, in kg·m² (kg for a prismatic joint), shape (nv,).
+        m_max: Largest effective inertia of each joint, same units, shape (nv,).
+        minv: D⁻¹ at each sampled state, shape (samples, nv, nv).
+        Y: Regressor at each sampled state, shape (samples, nv, ℓ); empty without a regressor.
+    """
+
+    m_min: NDArray[np.float64]
+    m_max: NDArray[np.float64]
+    minv: NDArray[np.float64]
+    Y: NDArray[np.float64]
+
+    def adaptation_frequency(self, Gamma: NDArray[np.float64] | float) -> float:
+        r"""ω_a = max over the states of √λmax(Γ Yᵀ D⁻¹ Y), in rad/s (0 without a regressor).
+
+        Args:
+            Gamma: Diagonal of Γ, scalar or shape (ℓ,).
+        """
+        if not self.Y.size:
+            return 0.0
+        weighted = self.Y * np.asarray(Gamma, dtype=float)  # Y Γ, shape (samples, nv, ℓ)
+        # the nonzero eigenvalues of Γ Yᵀ D⁻¹ Y are those of D⁻¹ Y Γ Yᵀ (nv × nv)
+        loops = self.minv @ (weighted @ np.swapaxes(self.Y, 1, 2))
+        return math.sqrt(max(float(np.linalg.eigvals(loops).real.max()), 0.0))
+
+
+def gain_scales(model: pin.Model, regressor: Regressor | None = None, samples: int = SAMPLES) -> GainScales:
+    """The effective inertias of ``model`` and its regressor's scale, over deterministic Halton states.
+
+    Args:
+        model: Pinocchio model (the URDF's parameters: the controller's prior).
+        regressor: The controller's regressor; None skips the adaptation scale.
+        samples: Number of states.
+
+    Raises:
+        InvalidGainError: If D(q) is singular at a sampled configuration (a joint that carries no
+            inertia), naming the joint.
+    """
+    data = model.createData()
+    nv = model.nv
+    minv = np.empty((samples, nv, nv))
+    Ys = []
+    for k, unit in enumerate(halton_points(3 * nv, samples)):
+        q = configuration_from_unit(model, unit[:nv])
+        upper = np.array(pin.computeMinverse(model, data, q))
+        minv[k] = np.triu(upper) + np.triu(upper, 1).T
+        if regressor is not None:
+            v = 2.0 * unit[nv : 2 * nv] - 1.0  # [rad/s]
+            a = 2.0 * unit[2 * nv :] - 1.0  # [rad/s²]
+            Ys.append(np.asarray(regressor(q, v, v, a), dtype=float).reshape(nv, -1))
+    diagonal = np.diagonal(minv, axis1=1, axis2=2)
+    bad = ~(np.isfinite(diagonal).all(axis=0) & (diagonal > 0).all(axis=0))
+    if bad.any():
+        joint = joint_names(model)[int(np.argmax(bad))]
+        raise InvalidGainError(
+            f"the inertia matrix D(q) is singular for joint {joint!r}: the links it moves carry no inertia;"
+            " give them mass and inertia in the URDF, or lock the joint (locked_joints)"
+        )
+    effective = 1.0 / diagonal
+    return GainScales(
+        m_min=effective.min(axis=0),
+        m_max=effective.max(axis=0),
+        minv=minv,
+        Y=np.stack(Ys) if Ys else np.zeros((0, nv, 0)),
+    )
+
+
+def default_gains(scales: GainScales, dt: float, joint_names: Sequence[str]) -> dict[str, NDArray[np.float64]]:
+    """The sampling-aware K, Λ (shape (nv,)) and Γ (shape (1,)) of the module's rule.
+
+    Args:
+        scales: :func:`gain_scales` of the model.
+        dt: Control period in s.
+        joint_names: Names of the joints in velocity order, for the error message.
+
+    Raises:
+        InvalidGainError: If some joint has no K that is both within the margin in its lightest
+            pose and useful in its heaviest; the message names the joint and the largest Δt.
+    """
+    ratio = scales.m_min / scales.m_max
+    low = USEFUL_BANDWIDTH / ratio  # K_i / m_i,min for K_i / m_i,max ≥ 0.1 s⁻¹
+    high = K_MARGIN / dt  # K_i / m_i,min within the r-loop's margin
+    if np.any(low > high):
+        i = int(np.argmax(low / high))
+        largest_dt = ratio[i] * K_MARGIN / USEFUL_BANDWIDTH
+        raise InvalidGainError(
+            f"no sampling-aware K exists at dt = {dt:g} s for joint {joint_names[i]!r}: its effective inertia spans"
+            f" {scales.m_min[i]:.3g} to {scales.m_max[i]:.3g} kg·m², so Δt·K/m ≤ {K_MARGIN:g} in its lightest pose"
+            f" leaves K/m < {USEFUL_BANDWIDTH:g} s⁻¹ in its heaviest; use dt ≤ {largest_dt:.3g} s"
+        )
+    K = scales.m_min * np.clip(K_PER_INERTIA, low, high)
+    Lambda = np.full(scales.m_min.size, min(LAMBDA, LAMBDA_MARGIN / dt))
+    frequency = scales.adaptation_frequency(1.0)  # ω_a at Γ = I
+    Gamma = GAMMA if frequency == 0.0 else min(GAMMA, (GAMMA_MARGIN / (dt * frequency)) ** 2)
+    return {"K": K, "Lambda": Lambda, "Gamma": np.array([Gamma])}
+
+
+def margin_warnings(
+    scales: GainScales,
+    dt: float,
+    joint_names: Sequence[str],
+    *,
+    K: NDArray[np.float64] | None = None,
+    Lambda: NDArray[np.float64] | None = None,
+    Gamma: NDArray[np.float64] | None = None,
+) -> list[str]:
+    """Messages for the given gains that break the rule's margins (an empty list when all hold).
+
+    Args:
+        scales: :func:`gain_scales` of the model.
+        dt: Control period in s.
+        joint_names: Joint names in velocity order.
+        K: Diagonal of K, shape (nv,), or None to skip.
+        Lambda: Diagonal of Λ, shape (nv,), or None to skip.
+        Gamma: Diagonal of Γ, shape (ℓ,), or None to skip.
+    """
+    out = []
+    if K is not None:
+        x = dt * K / scales.m_min
+        for i in np.flatnonzero(x > K_MARGIN).tolist():
+            m = scales.m_min[i]
+            out.append(
+                f"K = {K[i]:.3g} N·m·s/rad on joint {joint_names[i]!r} gives Δt·K/m = {x[i]:.3g} over the margin"
+                f" {K_MARGIN:g} (smallest effective inertia m = {m:.3g} kg·m², dt = {dt:g} s): the sampled loop"
+                f" may be unstable; use K ≤ {K_MARGIN * m / dt:.3g} or dt ≤ {K_MARGIN * m / K[i]:.3g} s"
+            )
+    if Lambda is not None:
+        for i in np.flatnonzero(dt * Lambda > LAMBDA_MARGIN).tolist():
+            largest_dt = LAMBDA_MARGIN / Lambda[i]
+            out.append(
+                f"Lambda = {Lambda[i]:.3g} 1/s on joint {joint_names[i]!r} gives Δt·Λ = {dt * Lambda[i]:.3g} over the"
+                f" margin {LAMBDA_MARGIN:g}: use Lambda ≤ {LAMBDA_MARGIN / dt:.3g} or dt ≤ {largest_dt:.3g} s"
+            )
+    if Gamma is not None and scales.Y.size:
+        frequency = scales.adaptation_frequency(Gamma)
+        if dt * frequency > GAMMA_MARGIN:
+            largest = float(np.max(Gamma)) * (GAMMA_MARGIN / (dt * frequency)) ** 2
+            out.append(
+                f"Gamma up to {float(np.max(Gamma)):.3g} makes the adaptation loop ω_a = {frequency:.3g} rad/s,"
+                f" Δt·ω_a = {dt * frequency:.3g} over the margin {GAMMA_MARGIN:g} (dt = {dt:g} s): the sampled"
+                f" adaptation may diverge; use Gamma ≤ {largest:.3g}"
+            )
+    return out
+
+
+def joint_names(model: pin.Model) -> list[str]:
+    """One name per velocity coordinate (a joint with several gets its name once per coordinate)."""
+    names = []
+    for j in range(1, model.njoints):
+        names.extend([str(model.names[j])] * int(model.nvs[j]))
+    return names

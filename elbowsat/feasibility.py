@@ -1,0 +1,128 @@
+r"""Feasibility said before the run: what the true plant needs against what its actuators can give.
+
+The actuators deliver at most Ψ ū on each joint (Ψ the true input scaling of (1), ū the bound of
+(2)), and the disturbance may take w̄ of it. With the true model of the plant (payload included),
+
+.. math::
+    \tau^{\mathrm{hold}}_i = |G_i(q_f)| + \bar w, \qquad
+    \tau^{\mathrm{path}}_i = \max_{t} |D(q_d)\ddot q_d + C(q_d, \dot q_d)\dot q_d + G(q_d)|_i + \bar w
+
+and the margins are ψ_i ū_i − τ_i in N·m. A negative hold margin means that no controller can hold
+q_f: the run cannot settle. A negative path margin means that the desired motion asks for more than
+the bounds allow somewhere along the way, so the bounds will bind (the case the paper's design is
+for). Both are computed from the plant the scenario builds, which the controllers do not know.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from elbowsat.trajectories.base import Trajectory
+
+__all__ = ["Feasibility", "assess"]
+
+
+class Feasibility(NamedTuple):
+    """Torque demands of a scenario against its actuators, per joint, in N·m.
+
+    Attributes:
+        capacity: ψ_i ū_i, what the actuators deliver at their bound, shape (nv,).
+        hold: |G_i(q_f)| + w̄, what holding the final configuration needs, shape (nv,).
+        path: max over the desired path of |RNEA_i(q_d, q̇_d, q̈_d)| + w̄, shape (nv,).
+    """
+
+    capacity: NDArray[np.float64]
+    hold: NDArray[np.float64]
+    path: NDArray[np.float64]
+
+    @property
+    def hold_margin(self) -> NDArray[np.float64]:
+        """Capacity − hold in N·m; negative where q_f cannot be held."""
+        return self.capacity - self.hold
+
+    @property
+    def path_margin(self) -> NDArray[np.float64]:
+        """Capacity − path in N·m; negative where the desired motion needs more than the bounds give."""
+        return self.capacity - self.path
+
+    @property
+    def hold_feasible(self) -> bool:
+        """Whether every joint can hold q_f."""
+        return bool(np.all(self.hold_margin >= 0))
+
+    @property
+    def path_feasible(self) -> bool:
+        """Whether the desired path stays within the bounds on every joint."""
+        return bool(np.all(self.path_margin >= 0))
+
+    def warnings(self, joint_names: Sequence[str]) -> list[str]:
+        """One line per infeasibility: the hold first (it keeps a run from settling), then the path."""
+        out = []
+        for label, demand, feasible in (
+            ("hold", self.hold, self.hold_feasible),
+            ("path", self.path, self.path_feasible),
+        ):
+            if feasible:
+                continue
+            ratio = demand / self.capacity
+            i = int(np.argmax(ratio))
+            over = [joint_names[k] for k in np.flatnonzero(ratio > 1).tolist()]
+            if label == "hold":
+                out.append(
+                    f"holding q_f needs {demand[i]:.3g} N·m on joint {joint_names[i]!r}, {ratio[i]:.2f} × its"
+                    f" ψ·ū = {self.capacity[i]:.3g} N·m (gravity, payload and w̄): no controller can settle"
+                    f" (joints over: {', '.join(over)})"
+                )
+            else:
+                out.append(
+                    f"the desired path needs up to {demand[i]:.3g} N·m on joint {joint_names[i]!r},"
+                    f" {ratio[i]:.2f} × its ψ·ū = {self.capacity[i]:.3g} N·m: the bounds will bind"
+                    f" (joints over: {', '.join(over)})"
+                )
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values for ``metrics.json: feasibility`` (margins per joint in N·m)."""
+        return {
+            "capacity": self.capacity.tolist(),
+            "hold_torque": self.hold.tolist(),
+            "path_peak_torque": self.path.tolist(),
+            "hold_margin": self.hold_margin.tolist(),
+            "path_margin": self.path_margin.tolist(),
+            "hold_feasible": self.hold_feasible,
+            "path_feasible": self.path_feasible,
+        }
+
+
+def assess(
+    model: pin.Model,
+    capacity: NDArray[np.float64],
+    disturbance: float,
+    trajectory: Trajectory,
+    horizon: float,
+    dt: float,
+) -> Feasibility:
+    """The demands of ``trajectory`` on the true ``model`` against ``capacity``.
+
+    Args:
+        model: The true model of the plant (payload included).
+        capacity: ψ_i ū_i in N·m, shape (nv,).
+        disturbance: Bound w̄ of the disturbance in N·m.
+        trajectory: The desired motion; q_f is its value at ``horizon``.
+        horizon: Time over which the path is sampled, in s (the run's duration).
+        dt: Sampling step of the path in s (the control period).
+    """
+    data = model.createData()
+    peak = np.zeros(model.nv)
+    steps = max(round(horizon / dt), 1)
+    for k in range(steps + 1):
+        ref = trajectory(k * dt)
+        peak = np.maximum(peak, np.abs(pin.rnea(model, data, ref.q, ref.v, ref.a)))
+    final = trajectory(steps * dt).q
+    hold = np.abs(np.asarray(pin.computeGeneralizedGravity(model, data, final)))
+    return Feasibility(np.asarray(capacity, dtype=float), hold + disturbance, peak + disturbance)
