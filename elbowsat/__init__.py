@@ -81,3 +81,12 @@ __all__ = [
     "saturate",
     "simulate",
 ]
+
+
+def __getattr__(name: str) -> object:
+    """``elbowsat.compare``, the comparison module, imported on first use (it starts worker processes)."""
+    if name == "compare":
+        import importlib
+
+        return importlib.import_module("elbowsat.compare")
+    raise AttributeError(f"module 'elbowsat' has no attribute {name!r}")

@@ -1,7 +1,8 @@
 """The ``elbowsat`` command line: ``simulate``, ``compare``, ``replay``, ``robots`` and ``bench``.
 
 User errors print one line, ``elbowsat: error: ...``, and exit with status 2; a run that diverged
-is saved, reported in one line, and exits with status 1.
+is saved, reported in one line, and exits with status 1. SIGINT and SIGTERM during a run save the
+samples done so far (status ``interrupted``) and exit with 130 and 143.
 """
 
 from __future__ import annotations
@@ -10,11 +11,12 @@ import argparse
 import datetime as _dt
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from elbowsat.exceptions import ElbowsatError
+from elbowsat.exceptions import ElbowsatError, OptionError
 
 __all__ = ["main"]
 
@@ -29,7 +31,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
-        return int(args.handler(args))
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return int(args.handler(args))
     except ElbowsatError as exc:
         print(f"elbowsat: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -42,6 +46,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def _show_warning(message: Warning | str, *args: Any, **kwargs: Any) -> None:
+    print(f"elbowsat: warning: {str(message).splitlines()[0]}", file=sys.stderr)
+
+
+def _catalogue() -> str:
+    """The controllers and the shipped scenarios, for the epilog of ``simulate`` and ``compare``."""
+    from elbowsat.controllers import CONTROLLERS
+    from elbowsat.scenario import shipped_scenarios
+
+    lines = ["controllers (--controller, --controllers):"]
+    for name, cls in CONTROLLERS.items():
+        summary = (cls.__doc__ or "").strip().splitlines()[0].rstrip(".") if cls.__doc__ else ""
+        lines.append(f"  {name:16s} {summary}")
+    lines.append("shipped scenarios (give the name instead of a file):")
+    lines.append("  " + ", ".join(shipped_scenarios()))
+    lines.append("exit status: 0 done, 1 diverged, 2 user error, 130 SIGINT, 143 SIGTERM (samples so far saved)")
+    return "\n".join(lines)
+
+
 def _parser() -> argparse.ArgumentParser:
     from elbowsat._version import __version__
 
@@ -51,17 +74,23 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"elbowsat {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+    catalogue = _catalogue()
 
     simulate = commands.add_parser(
         "simulate",
         help="run a scenario (default: the paper's Section 4) and write metrics, the run and figures",
         description="Run a scenario and write metrics.json, run.npz, scenario.json and Figs 2–6 into a folder.",
+        epilog=catalogue,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     simulate.add_argument("scenario", nargs="?", type=Path, help="scenario TOML file (default: the robot's default)")
     simulate.add_argument("--robot", help="registered robot name or path to a URDF")
     simulate.add_argument("--controller", help="controller name (default: the scenario's)")
     simulate.add_argument("--out", type=Path, help="output folder (default: a fresh folder under ./runs)")
     simulate.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    simulate.add_argument(
+        "--overwrite", action="store_true", help="replace a non-empty --out folder as a whole (default: refuse)"
+    )
     simulate.set_defaults(handler=_simulate)
 
     compare = commands.add_parser(
@@ -69,13 +98,18 @@ def _parser() -> argparse.ArgumentParser:
         help="run several controllers on one plant, seed and bounds, and compare them",
         description="Run controllers in parallel on the same scenario; write one run folder per controller,"
         " comparison.json and overlay figures.",
+        epilog=catalogue,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     compare.add_argument("scenario", nargs="?", type=Path, help="scenario TOML (default: the robot's comparison)")
     compare.add_argument("--robot", help="registered robot name or path to a URDF")
     compare.add_argument("--controllers", help="comma-separated controller names (default: all)")
     compare.add_argument("--out", type=Path, help="output folder (default: a fresh folder under ./runs)")
-    compare.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs)")
+    compare.add_argument("--workers", type=int, help="worker processes, ≥ 1 (default: the number of CPUs)")
     compare.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    compare.add_argument(
+        "--overwrite", action="store_true", help="replace a non-empty --out folder as a whole (default: refuse)"
+    )
     compare.set_defaults(handler=_compare)
 
     replay = commands.add_parser(
@@ -145,24 +179,40 @@ class _LazyProgress:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from elbowsat.io import write_json
+    from elbowsat._signals import StopOnSignal
+    from elbowsat.io import RunFolder, write_json
     from elbowsat.scenario import load_scenario
 
     scenario = load_scenario(args.scenario, robot=args.robot, controller=args.controller)
     setup = scenario.build()  # a bad scenario fails here, before any folder is made
     out = args.out if args.out is not None else _fresh_folder(scenario.robot, scenario.controller)
-    out.mkdir(parents=True, exist_ok=True)  # an unwritable folder fails before the run
-    progress = _LazyProgress(f"{Path(scenario.robot).stem} / {scenario.controller}")
-    try:
-        result = scenario.run(progress=progress, setup=setup)
-    finally:
-        progress.close()
-    out.mkdir(parents=True, exist_ok=True)
-    result.save(out)
-    write_json(out / "scenario.json", result.meta["scenario"])
-    figures = [] if args.no_figures else _figures(result, out)
+    with RunFolder(out, overwrite=args.overwrite) as folder, StopOnSignal() as stop:  # checked before the run
+        progress = _LazyProgress(f"{Path(scenario.robot).stem} / {scenario.controller}")
+        try:
+            result = scenario.run(progress=progress, setup=setup, stop=stop)
+        finally:
+            progress.close()
+        if result.meta.get("interrupted"):
+            result.meta["signal"] = stop.name
+        result.save(folder.path)
+        write_json(folder.path / "scenario.json", result.meta["scenario"])
+        complete = not result.meta.get("interrupted")
+        figures = [] if args.no_figures or not complete or stop() else _figures(result, folder.path)
+        figures = [out / path.name for path in figures]
+        folder.commit()
     metrics = result.metrics()
     _print_summary(metrics, out, figures)
+    if stop():
+        if complete:
+            print(f"elbowsat: {stop.name} after the run had ended: its files are saved in {out}", file=sys.stderr)
+        else:
+            print(
+                f"elbowsat: interrupted by {stop.name} at t = {result.meta['interrupted_at_s']:.3f} s (step"
+                f" {result.meta['interrupted_at_step']} of {result.meta['planned_steps']}): the samples done so far"
+                f" are saved in {out} with status interrupted, without figures",
+                file=sys.stderr,
+            )
+        return stop.exit_status
     if result.diverged:
         print(
             f"elbowsat: the run diverged at t = {result.meta['diverged_at_s']:.3f} s ({metrics['divergence_reason']});"
@@ -221,40 +271,54 @@ def _print_summary(metrics: dict[str, Any], out: Path, figures: list[Path]) -> N
 
 
 def _compare(args: argparse.Namespace) -> int:
+    from rich.markup import escape
     from rich.progress import BarColumn, Progress, TextColumn
     from rich.table import Table
 
-    from elbowsat.compare import compare, parse_controllers
+    from elbowsat._signals import StopOnSignal
+    from elbowsat.compare import compare, parse_controllers, scenario_label
+    from elbowsat.io import RunFolder
     from elbowsat.scenario import load_comparison_scenario
 
     names = parse_controllers(args.controllers)
+    if args.workers is not None and args.workers < 1:
+        raise OptionError(f"--workers must be a positive integer, got {args.workers}: give 1 or more, or leave it out")
     scenario = load_comparison_scenario(args.scenario, robot=args.robot)
+    scenario_name = scenario_label(args.scenario, args.robot)
     out = args.out if args.out is not None else _fresh_folder(scenario.robot, "compare")
-    with Progress(
-        TextColumn("{task.description:<16}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"), transient=True
-    ) as bar:
-        tasks = {name: bar.add_task(name, total=1.0) for name in names}
-
-        def progress(name: str, step: int, total: int) -> None:
-            bar.update(tasks[name], completed=1.0 if step < 0 else step / max(total, 1))
-
-        result = compare(scenario, names, out, workers=args.workers, progress=progress)
     figures: list[Path] = []
-    runs = result.results()
-    if runs and not args.no_figures:
-        from elbowsat.plotting import save_comparison_figures
+    with RunFolder(out, overwrite=args.overwrite) as folder, StopOnSignal() as stop:  # checked before the runs
+        with Progress(
+            TextColumn("{task.description:<16}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"), transient=True
+        ) as bar:
+            tasks = {name: bar.add_task(name, total=1.0) for name in names}
 
-        try:
-            figures = save_comparison_figures(runs, out)
-        except (ValueError, OverflowError) as exc:
-            print(f"elbowsat: warning: figures skipped ({exc})", file=sys.stderr)
-    table = Table(title=f"{Path(scenario.robot).stem}: comparison (‖p‖ in rad)")
-    for column in ("controller", "RMS", "max", "final", "sat. [s]", "viol.", "status"):
-        table.add_column(column, justify="left" if column in ("controller", "status") else "right", no_wrap=True)
+            def progress(name: str, step: int, total: int) -> None:
+                bar.update(tasks[name], completed=1.0 if step < 0 else step / max(total, 1))
+
+            result = compare(
+                scenario, names, folder.path, workers=args.workers, progress=progress, stop=stop, label=scenario_name
+            )
+        interrupted = stop() or any(row.get("interrupted") for row in result.rows)
+        runs = result.results()
+        if runs and not args.no_figures and not interrupted:
+            from elbowsat.plotting import save_comparison_figures
+
+            try:
+                figures = [out / path.name for path in save_comparison_figures(runs, folder.path)]
+            except (ValueError, OverflowError) as exc:
+                print(f"elbowsat: warning: figures skipped ({exc})", file=sys.stderr)
+        folder.commit()
+    table = Table(title=f"scenario {scenario_name} · {Path(scenario.robot).stem} (‖p‖ in rad)")
+    for column in ("controller", "RMS", "max", "final", "sat. [s]", "viol.", "status"):  # sat.: time at a bound
+        table.add_column(escape(column), justify="left" if column in ("controller", "status") else "right", no_wrap=True)
     for row in result.rows:
         label = f"{row['controller']} (ref.)" if row.get("reference") else row["controller"]
         if "error" in row:
             table.add_row(label, "–", "–", "–", "–", "–", f"failed: {row['error']}")
+            continue
+        if row.get("interrupted"):
+            table.add_row(label, "–", "–", "–", "–", str(row["limit_violations"]), f"interrupted {row['duration']:.3f} s")
             continue
         if row["diverged"]:  # errors over a truncated run would mislead
             table.add_row(
@@ -276,6 +340,13 @@ def _compare(args: argparse.Namespace) -> int:
         f"wrote {out}/: comparison.json, one folder per controller"
         + (f" and {len(figures)} figures" if figures else "")
     )
+    if stop():
+        print(
+            f"elbowsat: interrupted by {stop.name}: the samples done so far are saved in {out} with status"
+            " interrupted, without figures",
+            file=sys.stderr,
+        )
+        return stop.exit_status
     return EXIT_OK if all("error" not in row for row in result.rows) else EXIT_DIVERGED
 
 

@@ -10,21 +10,23 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import queue as queue_module
+import signal
 import traceback
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from elbowsat._validation import format_choices
 from elbowsat.controllers import CONTROLLERS
-from elbowsat.exceptions import ElbowsatError, ScenarioError
+from elbowsat.exceptions import ElbowsatError, OptionError, ScenarioError
 from elbowsat.io import write_json
 from elbowsat.result import SimulationResult, load_result
 from elbowsat.scenario import Scenario, versions
 
-__all__ = ["COMPARISON_FILE", "ComparisonResult", "compare", "parse_controllers"]
+__all__ = ["COMPARISON_FILE", "ComparisonResult", "compare", "parse_controllers", "scenario_label"]
 
 COMPARISON_FILE = "comparison.json"
 
@@ -37,11 +39,13 @@ class ComparisonResult:
         directory: Folder holding ``comparison.json`` and one run folder per controller.
         rows: One record per controller: its metrics, or ``{"controller", "error"}`` if it failed.
         scenario: The scenario, as plain values.
+        label: The scenario's name (a shipped scenario's name or the file's stem), if known.
     """
 
     directory: Path
     rows: list[dict[str, Any]]
     scenario: dict[str, Any]
+    label: str | None = None
 
     def results(self) -> dict[str, SimulationResult]:
         """The saved runs by controller name (failed controllers are left out)."""
@@ -71,6 +75,31 @@ def parse_controllers(text: str | None) -> list[str]:
     return list(dict.fromkeys(names))
 
 
+def scenario_label(path: str | os.PathLike[str] | None, robot: str | None = None) -> str:
+    """The name a comparison's scenario is known by: the file's stem, or the robot's default comparison."""
+    from elbowsat.scenario import COMPARISON_DEFAULTS
+
+    if path is not None:
+        return Path(path).stem
+    name = robot or "planar_elbow"
+    return COMPARISON_DEFAULTS.get(name, f"{Path(name).stem} (generic default)")
+
+
+#: Set in each worker by :func:`_init_worker`: the comparison's stop request.
+_STOP: Any = None
+
+
+def _init_worker(event: Any) -> None:
+    """Worker start: Ctrl-C in a terminal reaches every process; only the parent decides to stop."""
+    global _STOP
+    _STOP = event
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_requested() -> bool:
+    return _STOP is not None and _STOP.is_set()
+
+
 def _shared_options(scenario: Scenario, name: str) -> dict[str, Any]:
     accepted = CONTROLLERS[name].options
     return {key: value for key, value in scenario.data["controller_options"].items() if key in accepted}
@@ -85,7 +114,7 @@ def _run_one(data: dict[str, Any], name: str, out: str, queue: Any) -> dict[str,
 
     try:
         scenario = Scenario.from_dict(data, controller=name)
-        result = scenario.run(progress=progress)
+        result = scenario.run(progress=progress, stop=_stop_requested)
         result.save(Path(out) / name)
         row = result.metrics()
         row["reference"] = CONTROLLERS[name].is_reference
@@ -107,6 +136,8 @@ def compare(
     *,
     workers: int | None = None,
     progress: Callable[[str, int, int], None] | None = None,
+    stop: Callable[[], bool] | None = None,
+    label: str | None = None,
 ) -> ComparisonResult:
     """Run ``controllers`` on ``scenario`` in parallel and write the comparison into ``out``.
 
@@ -115,15 +146,23 @@ def compare(
         controllers: Names (default: all of :data:`~elbowsat.controllers.CONTROLLERS`).
         out: Output folder: ``<controller>/metrics.json``, ``<controller>/run.npz`` and
             ``comparison.json``.
-        workers: Worker processes (default: the number of CPUs, at most one per controller).
+        workers: Worker processes, ≥ 1 (default: the number of CPUs, at most one per controller).
         progress: Called as ``progress(controller, step, total)``; ``step = -1`` when it ends.
+        stop: Asked a few times a second; once true, every run ends at its next check and is
+            saved with status ``interrupted``.
+        label: The scenario's name, written to ``comparison.json`` as ``scenario_name``.
 
     Returns:
         The :class:`ComparisonResult`.
+
+    Raises:
+        OptionError: If ``workers`` is not a positive integer.
     """
     names = list(controllers) if controllers is not None else list(CONTROLLERS)
     if not names:
         raise ScenarioError("no controller to compare")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise OptionError(f"workers must be a positive integer, got {workers!r}")
     scenario.build()  # fail early, before any worker, on a bad scenario
     directory = Path(out)
     directory.mkdir(parents=True, exist_ok=True)
@@ -131,29 +170,41 @@ def compare(
     context = multiprocessing.get_context("spawn")
     manager = context.Manager() if progress is not None else None
     queue = manager.Queue() if manager is not None else None
+    event = context.Event()
     jobs = {}
     try:
-        with ProcessPoolExecutor(max_workers=count, mp_context=context) as pool:
+        with ProcessPoolExecutor(
+            max_workers=count, mp_context=context, initializer=_init_worker, initargs=(event,)
+        ) as pool:
             for name in names:
                 data = scenario.to_dict()
                 data["controller_options"] = _shared_options(scenario, name)
                 jobs[name] = pool.submit(_run_one, data, name, str(directory), queue)
             pending = set(names)
             while pending:
+                if stop is not None and stop():
+                    event.set()
                 if queue is not None:
-                    name, step, total = queue.get()
+                    try:
+                        name, step, total = queue.get(timeout=0.2)
+                    except queue_module.Empty:
+                        continue
                     if step < 0:
                         pending.discard(name)
                     if progress is not None:
                         progress(name, step, total)
                 else:
-                    for name in list(pending):
-                        jobs[name].result()
-                        pending.discard(name)
+                    done, _ = wait([jobs[name] for name in pending], timeout=0.2, return_when=FIRST_COMPLETED)
+                    pending -= {name for name in pending if jobs[name] in done}
             rows = [jobs[name].result() for name in names]
     finally:
         if manager is not None:
             manager.shutdown()
-    content = {"scenario": scenario.to_dict(), "versions": versions(), "controllers": rows}
+    content = {
+        "scenario_name": label,
+        "scenario": scenario.to_dict(),
+        "versions": versions(),
+        "controllers": rows,
+    }
     write_json(directory / COMPARISON_FILE, content)
-    return ComparisonResult(directory=directory, rows=rows, scenario=scenario.to_dict())
+    return ComparisonResult(directory=directory, rows=rows, scenario=scenario.to_dict(), label=label)

@@ -45,3 +45,22 @@ class TrajectoryError(ElbowsatError, ValueError):
 
 class ReplayError(ElbowsatError, ValueError):
     """A replay cannot be made: the input is not a run or a comparison, or its robot cannot be loaded."""
+
+
+class OutputError(ElbowsatError, OSError):
+    """An output folder cannot be used: not empty without ``--overwrite``, taken, or not writable."""
+
+    def __str__(self) -> str:  # OSError would format (errno, strerror)
+        return str(self.args[0]) if self.args else ""
+
+
+class RunFileError(ElbowsatError, ValueError):
+    """A saved run (``run.npz``) is missing, truncated or corrupt."""
+
+
+class ResourceError(ElbowsatError, MemoryError):
+    """A run would not fit in memory (its logs are estimated before they are allocated)."""
+
+
+class OptionError(ElbowsatError, ValueError):
+    """An option of a command or a call is out of range (``--workers 0``, for instance)."""

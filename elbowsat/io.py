@@ -1,15 +1,31 @@
-"""Atomic file output: a reader never sees a half-written file."""
+"""Atomic output: a reader never sees a half-written file, nor a half-written run folder.
+
+:func:`atomic_write` writes one file through a temporary file and a rename. :class:`RunFolder`
+does the same for a whole folder: the run is built under a temporary name beside its target and
+renamed into place at the end, so that the target holds one complete run or nothing new.
+"""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from types import TracebackType
 from typing import IO, Any
 
-__all__ = ["atomic_write", "write_json"]
+from elbowsat.exceptions import OutputError
+
+__all__ = ["RunFolder", "atomic_write", "write_json"]
+
+
+def _umask() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> Path:
@@ -21,19 +37,26 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
 
     Returns:
         The destination path.
+
+    Raises:
+        OSError: On a write error (a full disk, for instance), with ``filename`` the destination,
+            not the temporary file.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual permissions
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
     try:
         with os.fdopen(fd, "wb") as handle:
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, target)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        if exc.filename is None or str(exc.filename) == tmp:
+            raise OSError(exc.errno, exc.strerror or str(exc), str(target)) from exc
+        raise
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -44,3 +67,102 @@ def write_json(path: str | os.PathLike[str], content: Any) -> Path:
     """Write ``content`` as indented JSON, atomically."""
     text = json.dumps(content, indent=2, sort_keys=False, allow_nan=True) + "\n"
     return atomic_write(path, lambda handle: handle.write(text.encode()))
+
+
+class RunFolder:
+    """An output folder built under a temporary name beside ``target`` and renamed into place.
+
+    Building it checks, before any work, that ``target`` can be used: it must be absent or an
+    empty folder (or any folder with ``overwrite``), and writable, and so must its parent. Write
+    the run into :attr:`path`, then call :meth:`commit`. Leaving the ``with`` block without
+    committing (an error, an abort) removes the temporary folder and leaves ``target`` as it was.
+
+    The rename decides between concurrent writers: without ``overwrite``, a second writer that
+    finds ``target`` taken when it commits fails with :class:`~elbowsat.OutputError` and its
+    temporary folder is removed. With ``overwrite`` the old folder is moved aside and deleted as a
+    whole, so that no file of the old run remains.
+
+    Args:
+        target: The folder the run ends up in.
+        overwrite: Replace a non-empty ``target`` as a whole (the CLI's ``--overwrite``).
+
+    Raises:
+        OutputError: If ``target`` is a file, is not empty (without ``overwrite``), or it or its
+            parent is not writable.
+    """
+
+    def __init__(self, target: str | os.PathLike[str], *, overwrite: bool = False) -> None:
+        self.target = Path(target)
+        self.overwrite = overwrite
+        self.committed = False
+        target_ = self.target
+        if target_.exists() or target_.is_symlink():
+            if not target_.is_dir():
+                raise OutputError(f"output path {target_} is a file, not a folder: choose another --out")
+            if any(target_.iterdir()) and not overwrite:
+                raise OutputError(
+                    f"output folder {target_} is not empty: choose another --out, or add --overwrite to replace"
+                    " it as a whole"
+                )
+            if not os.access(target_, os.W_OK | os.X_OK):
+                raise OutputError(f"output folder {target_} is not writable: chmod u+w it, or choose another --out")
+        parent = target_.absolute().parent
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            self.path = Path(tempfile.mkdtemp(prefix=f".{target_.name}.", suffix=".partial", dir=parent))
+        except OSError as exc:
+            where = exc.filename or parent
+            why = f"{where} is a file" if isinstance(exc, (FileExistsError, NotADirectoryError)) else exc.strerror
+            raise OutputError(
+                f"cannot write output folder {target_}: {why or exc} ({where}); choose another --out"
+            ) from exc
+        os.chmod(self.path, 0o777 & ~_umask())  # mkdtemp makes 0700
+
+    def __enter__(self) -> RunFolder:
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, traceback: TracebackType | None
+    ) -> None:
+        if not self.committed:
+            self.discard()
+        if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+            raise OutputError(self.explain(exc)) from exc
+
+    def explain(self, exc: OSError) -> str:
+        """A one-line message for a write error inside the folder, naming the target's path."""
+        name = str(exc.filename) if exc.filename else str(self.target)
+        name = name.replace(str(self.path), str(self.target))
+        return f"cannot write {name}: {exc.strerror or exc}; nothing was written to {self.target}"
+
+    def discard(self) -> None:
+        """Remove the temporary folder (the target is left as it was)."""
+        shutil.rmtree(self.path, ignore_errors=True)
+
+    def commit(self) -> Path:
+        """Rename the temporary folder into place and return the target.
+
+        Raises:
+            OutputError: Without ``overwrite``, if another writer took the target meanwhile.
+        """
+        for _ in range(100):
+            try:
+                os.rename(self.path, self.target)  # onto an absent or empty folder only
+                self.committed = True
+                return self.target
+            except OSError as exc:
+                if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST, errno.ENOTDIR):
+                    raise
+                if not self.overwrite:
+                    self.discard()
+                    raise OutputError(
+                        f"output folder {self.target} was taken by another run while this one ran: nothing of"
+                        " this run was written; choose another --out, or add --overwrite"
+                    ) from exc
+            aside = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", suffix=".old", dir=self.path.parent))
+            try:
+                os.rename(self.target, aside)  # onto the empty folder just reserved
+            except FileNotFoundError:  # another writer moved it first
+                pass
+            shutil.rmtree(aside, ignore_errors=True)
+        raise OutputError(f"output folder {self.target} keeps being rewritten by other runs: choose another --out")

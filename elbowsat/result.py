@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import io
 import json
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -12,6 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from elbowsat.exceptions import RunFileError
 from elbowsat.io import atomic_write, write_json
 
 __all__ = [
@@ -130,19 +132,27 @@ class SimulationResult:
         steps = self.steps
         at_bound = np.abs(u) >= limit * (1.0 - 1e-9)
         dt = float(self.meta.get("dt", 0.0))
+        simulated = int(self.meta.get("simulated_steps", steps))  # more than steps with log_every > 1
+        if "saturated_samples" in self.meta:  # counted over every sample by the simulator
+            counts = np.asarray(self.meta["saturated_samples"], dtype=float)
+            fraction = (counts / simulated).tolist() if simulated else []
+            saturated_time = float(self.meta["saturated_any_samples"]) * dt
+        else:
+            fraction = at_bound.mean(axis=0).tolist() if steps else []
+            saturated_time = (at_bound.any(axis=1).sum() * dt).item() if steps else 0.0
         return {
             "robot": self.meta.get("robot"),
             "controller": self.meta.get("controller"),
             "steps": steps,
-            "duration": float(steps * dt),
+            "duration": float(simulated * dt),
             "rms_tracking_error": float(np.sqrt(np.mean(finite**2))) if finite.size else float("nan"),
             "max_tracking_error": float(finite.max()) if finite.size else float("nan"),
             "final_tracking_error": float(norms[-1]) if steps else float("nan"),
             "max_abs_torque": np.abs(u).max(axis=0).tolist() if steps else [],
             "torque_limit": limit.tolist(),
             "limit_violations": int(self.meta.get("limit_violations", 0)),
-            "saturated_fraction": at_bound.mean(axis=0).tolist() if steps else [],
-            "saturated_time_s": (at_bound.any(axis=1).sum() * dt).item() if steps else 0.0,
+            "saturated_fraction": fraction,
+            "saturated_time_s": saturated_time,
             "parameter_error": self._parameter_error(),
             "status": self.status,
             "settle_tolerance": self.settle_tolerance,
@@ -150,6 +160,9 @@ class SimulationResult:
             "divergence_reason": self.meta.get("divergence_reason"),
             "diverged_at_s": self.meta.get("diverged_at_s"),
             "wall_time_s": float(self.meta.get("wall_time_s", float("nan"))),
+            "interrupted": bool(self.meta.get("interrupted", False)),
+            "interrupted_at_s": self.meta.get("interrupted_at_s"),
+            "log_every": int(self.meta.get("log_every", 1)),
         }
 
     def _parameter_error(self) -> float | None:
@@ -168,22 +181,44 @@ class SimulationResult:
             The paths of the two files.
         """
         out = Path(directory)
-        buffer = io.BytesIO()
         arrays: dict[str, Any] = {"meta": np.array(json.dumps(self.meta)), **self.series}
-        np.savez_compressed(buffer, **arrays)
-        run = atomic_write(out / RUN_FILE, lambda handle: handle.write(buffer.getvalue()))
+        run = atomic_write(out / RUN_FILE, lambda handle: np.savez_compressed(handle, **arrays))  # no copy in memory
         metrics = write_json(out / METRICS_FILE, self.metrics())
         return run, metrics
 
 
 def load_result(path: str | os.PathLike[str]) -> SimulationResult:
-    """Load a run saved by :meth:`SimulationResult.save` (a run folder or its ``run.npz``)."""
+    """Load a run saved by :meth:`SimulationResult.save` (a run folder or its ``run.npz``).
+
+    Only plain arrays and the JSON metadata are read; pickled objects are never loaded.
+
+    Raises:
+        RunFileError: If there is no ``run.npz``, or it is truncated, corrupt or not a run.
+    """
     target = Path(path)
     if target.is_dir():
         target = target / RUN_FILE
-    with np.load(target, allow_pickle=False) as archive:
-        meta = json.loads(str(archive["meta"]))
-        series = {name: archive[name] for name in archive.files if name != "meta"}
+    if not target.is_file():
+        raise RunFileError(f"no run found at {path}: give a run folder of elbowsat simulate (with {RUN_FILE})")
+    try:
+        with np.load(target, allow_pickle=False) as archive:
+            if not isinstance(archive, np.lib.npyio.NpzFile):
+                raise RunFileError(f"{target} is not a run archive (a .npz file): rerun the simulation")
+            meta = json.loads(str(archive["meta"]))
+            series = {name: archive[name] for name in archive.files if name != "meta"}
+    except RunFileError:
+        raise
+    except PermissionError as exc:
+        raise RunFileError(f"cannot read {target}: {exc.strerror}") from exc
+    except zipfile.BadZipFile as exc:
+        raise RunFileError(f"{target} is truncated or not a zip archive ({exc}): rerun the simulation") from exc
+    except (OSError, EOFError, KeyError, ValueError, zlib.error, RecursionError, UnicodeDecodeError) as exc:
+        raise RunFileError(
+            f"{target} is corrupt ({type(exc).__name__}): it cannot be read as an elbowsat run; rerun the simulation"
+        ) from exc
+    lengths = {array.shape[0] if array.ndim else -1 for array in series.values()}
+    if not isinstance(meta, dict) or "t" not in series or len(lengths) != 1 or -1 in lengths:
+        raise RunFileError(f"{target} is corrupt: its series are missing or of unequal lengths; rerun the simulation")
     for array in series.values():
         array.setflags(write=False)
     return SimulationResult(series=series, meta=meta)

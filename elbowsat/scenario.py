@@ -24,7 +24,7 @@ from elbowsat._validation import format_choices
 from elbowsat._version import __version__
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.base import Controller
-from elbowsat.exceptions import ScenarioError, ShapeError
+from elbowsat.exceptions import ElbowsatError, ScenarioError, ShapeError
 from elbowsat.plant import Plant
 from elbowsat.regressor import Regressor
 from elbowsat.result import DEFAULT_SETTLE_TOLERANCE, SimulationResult
@@ -63,7 +63,9 @@ _TOP = {
     "trajectory": "table",
     "plant": "table",
     "controller_options": "table",
+    "output": "table",
 }
+_OUTPUT = {"log_every": "integer"}
 _TRAJECTORY = {"kind": "string", "q0": "vector", "qf": "vector", "td": "number"}
 _PLANT = {
     "torque_limit": "diagonal",
@@ -131,20 +133,24 @@ class Scenario:
                 raise ScenarioError(f"controller is given twice: {raw['controller']!r} and controller.name = {name!r}")
             raw["controller"], raw["controller_options"] = name, options
         _check_keys(raw, _TOP, "")
-        robot_name = robot or raw.get("robot") or "planar_elbow"
+        robot_name = robot if robot is not None else raw.get("robot", "planar_elbow")
         _check_type("robot", robot_name, "string")
+        if not robot_name.strip():
+            raise ScenarioError(
+                f"scenario key 'robot' is empty: give a registered robot ({format_choices(list(ROBOTS))}) or a URDF path"
+            )
         merged = default_scenario(robot_name).data if isinstance(robot_name, str) else {}
         merged = copy.deepcopy(merged)
         for key, value in raw.items():
             if _TOP[key] == "table":
-                table = {"trajectory": _TRAJECTORY, "plant": _PLANT}.get(key)
+                table = {"trajectory": _TRAJECTORY, "plant": _PLANT, "output": _OUTPUT}.get(key)
                 if not isinstance(value, dict):
                     raise ScenarioError(f"scenario key {key!r} must be a table ([{key}])")
                 if table is not None:
                     _check_keys(value, table, f"{key}.")
                     for sub, item in value.items():
                         _check_type(f"{key}.{sub}", item, table[sub])
-                    merged[key].update(value)
+                    merged.setdefault(key, {}).update(value)
                 else:
                     merged[key] = dict(value)
             else:
@@ -183,6 +189,11 @@ class Scenario:
         return int(self.data["seed"])
 
     @property
+    def log_every(self) -> int:
+        """Record one control sample in ``log_every`` (``[output] log_every``, default 1)."""
+        return int(self.data.get("output", {}).get("log_every", 1))
+
+    @property
     def settle_tolerance(self) -> float:
         """Final ‖p‖ in rad at or below which a run is ``settled`` (default 0.01)."""
         return float(self.data.get("settle_tolerance", DEFAULT_SETTLE_TOLERANCE))
@@ -197,6 +208,20 @@ class Scenario:
                 raise ScenarioError(f"scenario key {key!r} must be positive, got {self.data[key]}")
         if self.dt > self.duration:
             raise ScenarioError(f"dt ({self.dt} s) must not exceed duration ({self.duration} s)")
+        if int(self.duration / self.dt * (1 + 1e-9)) < 2:
+            raise ScenarioError(
+                f"dt = {self.dt} s fits {int(self.duration / self.dt)} control period in duration = {self.duration} s:"
+                " at least 2 are needed; lower dt or raise duration"
+            )
+        if self.seed < 0:
+            raise ScenarioError(f"scenario key 'seed' must be a non-negative integer, got {self.seed}")
+        if self.log_every < 1:
+            raise ScenarioError(f"scenario key 'output.log_every' must be an integer ≥ 1, got {self.log_every}")
+        for key, value in self.data.get("controller_options", {}).items():
+            if isinstance(value, list) and not value:
+                raise ScenarioError(
+                    f"scenario key 'controller.{key}' is an empty list: give a number, or one number per entry"
+                )
         kind = self.data["trajectory"]["kind"]
         if kind not in TRAJECTORIES:
             raise ScenarioError(
@@ -237,6 +262,9 @@ class Scenario:
                 raise ScenarioError(
                     f"plant.{key} must have {robot.nv} entries for {robot.name} (nv = {robot.nv}), got {len(value)}"
                 )
+        for key in ("q0", "qf"):
+            if key in traj:
+                _check_in_limits(robot, f"trajectory.{key}", traj[key])
         q0, qf = _default_move(robot.model) if "q0" not in traj or "qf" not in traj else (None, None)
         trajectory = TRAJECTORIES[traj["kind"]](robot.model, traj.get("q0", q0), traj.get("qf", qf), float(traj["td"]))
         rng = np.random.default_rng(self.seed)
@@ -249,9 +277,17 @@ class Scenario:
             rng=rng,
             substeps=int(plant_spec.get("substeps", 1)),
         )
-        controller = CONTROLLERS[self.controller].from_options(
-            robot, dt=self.dt, torque_limit=robot.torque_limit, options=self.data["controller_options"], plant=plant
-        )
+        try:
+            controller = CONTROLLERS[self.controller].from_options(
+                robot, dt=self.dt, torque_limit=robot.torque_limit, options=self.data["controller_options"], plant=plant
+            )
+        except (ValueError, TypeError, IndexError) as exc:
+            if isinstance(exc, ElbowsatError):
+                raise
+            raise ScenarioError(
+                f"the [controller] options of {self.controller!r} are invalid ({type(exc).__name__}: {exc}):"
+                " give numbers, or one number per joint"
+            ) from exc
         return Setup(robot, controller, plant, trajectory)
 
     def resolved(self, setup: Setup) -> dict[str, Any]:
@@ -261,8 +297,17 @@ class Scenario:
         data["trajectory"]["qf"] = setup.trajectory.qf.tolist()
         return data
 
-    def run(self, progress: Callable[[int, int], None] | None = None, setup: Setup | None = None) -> SimulationResult:
-        """Simulate the scenario (building it unless ``setup`` is given); the metadata holds the scenario."""
+    def run(
+        self,
+        progress: Callable[[int, int], None] | None = None,
+        setup: Setup | None = None,
+        stop: Callable[[], bool] | None = None,
+    ) -> SimulationResult:
+        """Simulate the scenario (building it unless ``setup`` is given); the metadata holds the scenario.
+
+        ``stop`` is asked before every sample; when it returns true the run ends, marked
+        ``interrupted`` (see :func:`~elbowsat.simulation.simulate`).
+        """
         setup = setup if setup is not None else self.build()
         meta = {
             "scenario": self.resolved(setup),
@@ -278,7 +323,16 @@ class Scenario:
         regressor = getattr(setup.controller, "regressor", None)
         if isinstance(regressor, Regressor):  # the true parameters, for the estimate's error
             meta["theta_true"] = regressor.parameters(setup.plant.model).tolist()
-        return simulate(setup.controller, setup.plant, setup.trajectory, self.duration, progress=progress, meta=meta)
+        return simulate(
+            setup.controller,
+            setup.plant,
+            setup.trajectory,
+            self.duration,
+            progress=progress,
+            meta=meta,
+            log_every=self.log_every,
+            stop=stop,
+        )
 
 
 def versions() -> dict[str, str]:
@@ -349,7 +403,13 @@ def load_scenario(
                 f"scenario file not found: {file} (shipped scenarios are {format_choices(list(shipped))})"
             )
         file = shipped[str(path)]
-    data = _parse_toml(file.read_text(encoding="utf-8"), str(file))
+    try:
+        text = file.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{file} is not a TOML text file (byte {exc.start} is not UTF-8): give a .toml scenario") from exc
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario {file}: {exc.strerror or exc}") from exc
+    data = _parse_toml(text, str(file))
     return Scenario.from_dict(data, robot=robot, controller=controller)
 
 
@@ -359,6 +419,8 @@ def _parse_toml(text: str, origin: str) -> dict[str, Any]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{origin} is not valid TOML: {exc}") from exc
+    except RecursionError as exc:
+        raise ScenarioError(f"{origin} is nested too deeply to be a scenario: flatten its arrays and tables") from exc
     if isinstance(data.get("controller"), dict):
         data["controller_options"] = data.pop("controller")
     return data
@@ -389,6 +451,26 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+def _check_in_limits(robot: Robot, key: str, values: list[float]) -> None:
+    """Refuse a configuration outside the position limits of a joint with finite limits (nq = nv joints)."""
+    model = robot.model
+    lower = np.asarray(model.lowerPositionLimit, dtype=float)
+    upper = np.asarray(model.upperPositionLimit, dtype=float)
+    for i in range(1, model.njoints):
+        if model.nqs[i] != 1 or model.nvs[i] != 1:  # continuous and multi-dof joints: no interval
+            continue
+        k = model.idx_qs[i]
+        lo, hi = lower[k], upper[k]
+        if not (np.isfinite(lo) and np.isfinite(hi)) or lo >= hi:
+            continue
+        slack = 1e-9 * max(1.0, hi - lo)
+        if not lo - slack <= values[k] <= hi + slack:
+            raise ScenarioError(
+                f"{key}[{k}] = {values[k]:g} is outside the limits [{lo:g}, {hi:g}] of joint {model.names[i]!r}"
+                f" of {robot.name}: move it inside, or widen the URDF's <limit>"
+            )
+
+
 def _check_type(key: str, value: Any, kind: str) -> None:
     checks = {
         "number": _is_number(value),
@@ -401,3 +483,7 @@ def _check_type(key: str, value: Any, kind: str) -> None:
     }
     if not checks[kind]:
         raise ScenarioError(f"scenario key {key!r} must be {_KINDS[kind]}, got {value!r}")
+    if kind in ("number", "vector", "diagonal") and not np.all(np.isfinite(np.asarray(value, dtype=float))):
+        raise ScenarioError(f"scenario key {key!r} must be finite (TOML's inf and nan are refused), got {value!r}")
+    if kind == "vector" and not value:
+        raise ScenarioError(f"scenario key {key!r} must be a non-empty list of numbers, got []")
