@@ -229,9 +229,17 @@ def _simulate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: Figures of longer runs are drawn from every m-th sample, m chosen to keep at most this many.
+FIGURE_SAMPLES = 20_000
+
+
 def _figures(result: Any, out: Path) -> list[Path]:
     from elbowsat.plotting import save_figures
+    from elbowsat.result import SimulationResult
 
+    stride = -(-result.steps // FIGURE_SAMPLES)
+    if stride > 1:  # a view, not a copy: matplotlib would hold several copies of every point
+        result = SimulationResult({name: array[::stride] for name, array in result.series.items()}, result.meta)
     try:
         return save_figures(result, out)
     except (ValueError, OverflowError) as exc:  # a diverged run can hold values matplotlib cannot draw

@@ -1,0 +1,111 @@
+"""SIGINT and SIGTERM sent to a real running ``python -m elbowsat`` (``elbowsat/_signals.py``, ``cli.py``).
+
+Each test starts the command as a child process on a long run (120 s of the elbow, about a minute
+of work), waits until its temporary run folder exists (the run has started), lets it run for about
+a second, sends the signal, and then checks the exit status (130 for SIGINT, 143 for SIGTERM) and
+what is on disk, file by file: the samples done so far with status ``interrupted``, no figure,
+nothing left under a temporary name.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import elbowsat
+
+LONG = "duration = 120.0\n"
+
+
+def _env() -> dict[str, str]:
+    env = os.environ.copy()
+    root = str(Path(elbowsat.__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+def _staging(parent: Path, name: str) -> list[Path]:
+    return [p for p in parent.iterdir() if p.name.startswith(f".{name}.") and p.name.endswith(".partial")]
+
+
+def _start_and_signal(args: list[str], cwd: Path, out: Path, signum: int, settle: float) -> tuple[int, str]:
+    """Start ``elbowsat ARGS``, wait for its run folder under a temporary name, then ``settle`` s, then signal."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "elbowsat", *args],
+        cwd=cwd,
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 180
+        while not _staging(out.parent, out.name):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the run never started"
+            time.sleep(0.05)
+        time.sleep(settle)
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=180)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    return proc.returncode, err
+
+
+@pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_simulate_saves_the_samples_done_so_far(tmp_path, signum, status):
+    scenario = tmp_path / "long.toml"
+    scenario.write_text(LONG, encoding="utf-8")
+    out = tmp_path / "R"
+    code, err = _start_and_signal(["simulate", str(scenario), "--out", str(out)], tmp_path, out, signum, 1.0)
+    name = signal.Signals(signum).name
+    assert code == status, err
+    assert "Traceback" not in err
+    assert f"interrupted by {name}" in err and str(out) in err
+    # on disk, file by file: the data files of the run so far, no figure, no temporary folder
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "run.npz", "scenario.json"]
+    assert not _staging(tmp_path, "R")
+    metrics = json.loads((out / "metrics.json").read_text())
+    run = elbowsat.load_result(out)
+    scenario_json = json.loads((out / "scenario.json").read_text())
+    steps = metrics["steps"]
+    assert 0 < steps < 120_000
+    assert metrics["status"] == "interrupted" and metrics["interrupted"] is True
+    assert metrics["interrupted_at_s"] == pytest.approx(steps * 0.001)
+    assert metrics["duration"] == pytest.approx(steps * 0.001)
+    assert run.status == "interrupted" and run.steps == steps
+    assert run.meta["interrupted_at_step"] == steps and run.meta["planned_steps"] == 120_000
+    assert run.meta["signal"] == name
+    np.testing.assert_allclose(run.t, np.arange(steps) * 0.001, atol=1e-12)
+    assert all(np.isfinite(array).all() for array in run.series.values())
+    assert scenario_json == run.meta["scenario"] and scenario_json["duration"] == 120.0
+
+
+def test_compare_saves_every_controller_so_far(tmp_path):
+    scenario = tmp_path / "long.toml"
+    scenario.write_text(LONG, encoding="utf-8")
+    out = tmp_path / "C"
+    args = ["compare", str(scenario), "--controllers", "proposed,pd-gravity", "--workers", "2", "--out", str(out)]
+    code, err = _start_and_signal(args, tmp_path, out, signal.SIGTERM, 6.0)
+    assert code == 143, err
+    assert "Traceback" not in err and "interrupted by SIGTERM" in err
+    assert sorted(p.name for p in out.iterdir()) == ["comparison.json", "pd-gravity", "proposed"]  # no figure
+    comparison = json.loads((out / "comparison.json").read_text())
+    for row in comparison["controllers"]:
+        folder = out / row["controller"]
+        assert sorted(p.name for p in folder.iterdir()) == ["metrics.json", "run.npz"]
+        run = elbowsat.load_result(folder)
+        assert row["status"] == run.status == "interrupted"
+        assert row["steps"] == run.steps < 120_000
+    assert not _staging(tmp_path, "C")
