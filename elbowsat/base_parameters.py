@@ -72,7 +72,7 @@ def base_parameters(model: pin.Model, samples: int | None = None, rtol: float = 
         q = configuration_from_unit(model, point[: model.nv])
         v = 4.0 * point[model.nv : 2 * model.nv] - 2.0  # [rad/s]
         a = 4.0 * point[2 * model.nv :] - 2.0  # [rad/s²]
-        rows.append(np.array(pin.computeJointTorqueRegressor(model, data, q, v, a)))
+        rows.append(np.array(pin.computeJointTorqueRegressor(model, data, q, v, a)).reshape(model.nv, -1))
     W = np.vstack(rows)
     scale = np.linalg.norm(W, axis=0)
     inert = scale <= 1e-10 * scale.max()  # parameters that never act (rounding noise only)

@@ -97,9 +97,8 @@ class SlotineLiRegressor(Regressor):
         minus = pin.computeJointTorqueRegressor(
             self.model_no_gravity, self._data_no_gravity, q, half_sum - omega, self._zero
         )
-        if self._columns is None:
-            return plus - minus
-        return (plus - minus)[:, self._columns]
+        Y = np.reshape(plus - minus, (self.model.nv, -1))  # one joint: Pinocchio returns a 1-D row
+        return Y if self._columns is None else Y[:, self._columns]
 
     def parameters(self, model: pin.Model) -> NDArray[np.float64]:
         """θ of ``model``: its standard parameters, reduced to base parameters if a basis is set."""

@@ -212,7 +212,9 @@ def load_result(path: str | os.PathLike[str]) -> SimulationResult:
         raise RunFileError(f"cannot read {target}: {exc.strerror}") from exc
     except zipfile.BadZipFile as exc:
         raise RunFileError(f"{target} is truncated or not a zip archive ({exc}): rerun the simulation") from exc
-    except (OSError, EOFError, KeyError, ValueError, zlib.error, RecursionError, UnicodeDecodeError) as exc:
+    except EOFError as exc:
+        raise RunFileError(f"{target} is empty or truncated: rerun the simulation") from exc
+    except (OSError, KeyError, ValueError, zlib.error, RecursionError, UnicodeDecodeError) as exc:
         raise RunFileError(
             f"{target} is corrupt ({type(exc).__name__}): it cannot be read as an elbowsat run; rerun the simulation"
         ) from exc

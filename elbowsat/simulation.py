@@ -34,7 +34,7 @@ def log_bytes(nq: int, nv: int, n_theta: int, rows: int) -> int:
         n_theta: Number ℓ of estimated parameters.
         rows: Recorded samples.
     """
-    per_row = 1 + 2 * nq + 11 * nv + n_theta + 2  # t; q, q_d; v … w; θ̂; ζ̂, Φ
+    per_row = 1 + 2 * nq + 10 * nv + n_theta + 2  # t; q, q_d; v, v_d, a_d, p, r, u, v_cmd, δ, η, w; θ̂; ζ̂, Φ
     return 8 * per_row * rows
 
 

@@ -1,0 +1,242 @@
+"""Fuzzing the command line: no input ends in a traceback (``elbowsat/cli.py``, ``scenario.py``).
+
+hypothesis draws scenario texts (valid and invalid keys, values of every TOML type, inf and nan,
+huge and negative numbers, empty lists, raw text and bytes) and URDF variants of the elbow (no
+effort, zero or NaN masses, other joint types, broken XML). Each is run through ``main([...])`` in
+the test's process with durations of at most 30 samples. Every outcome is exit 0, 1 or 2; exit 2
+prints exactly one ``elbowsat: error:`` line; nothing else escapes. A handful of the worst inputs
+also run as real ``python -m elbowsat`` processes, where a traceback would show on stderr.
+
+The examples are derandomized (the same ones on every run) and bounded in number.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import itertools
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import elbowsat
+from elbowsat.cli import main
+from elbowsat.robots import robots_dir
+
+ELBOW_URDF = (robots_dir() / "planar_elbow.urdf").read_text(encoding="utf-8")
+WORK = Path(tempfile.mkdtemp(prefix="elbowsat-fuzz-"))
+_COUNTER = itertools.count()
+OUTCOMES: list[int] = []
+
+#: URDF variants: (name, text). A negative inertia entry is issue 9's and joins this list with it.
+URDF_VARIANTS = {
+    "elbow": ELBOW_URDF,
+    "no_effort": ELBOW_URDF.replace('effort="4.0" ', ""),
+    "zero_effort": ELBOW_URDF.replace('effort="4.0"', 'effort="0"'),
+    "zero_mass": ELBOW_URDF.replace('<mass value="', '<mass value="0*', 1).replace("0*", "0", 1)
+    if '<mass value="' in ELBOW_URDF
+    else ELBOW_URDF,
+    "continuous": ELBOW_URDF.replace('name="elbow" type="revolute"', 'name="elbow" type="continuous"'),
+    "prismatic": ELBOW_URDF.replace('name="elbow" type="revolute"', 'name="elbow" type="prismatic"'),
+    "floating": ELBOW_URDF.replace('name="shoulder" type="revolute"', 'name="shoulder" type="floating"'),
+    "fixed_all": ELBOW_URDF.replace('type="revolute"', 'type="fixed"'),
+    "truncated": ELBOW_URDF[: len(ELBOW_URDF) // 2],
+    "not_xml": "this is not a robot\n",
+    "empty": "",
+}
+
+NUMBERS = st.sampled_from([0, -1, 1, 2, 0.5, 1e-9, 1e12, 1e308, -1e308, math.inf, -math.inf, math.nan, 2**70])
+ANY = st.one_of(
+    NUMBERS,
+    st.booleans(),
+    st.text(max_size=6),
+    st.lists(NUMBERS, max_size=8),
+    st.just([]),
+    st.just([[1.0, 2.0]]),
+    st.just({"a": 1}),
+)
+SMALL_DURATION = st.sampled_from([0.002, 0.01, 0.03])
+DT = st.sampled_from([0.001, 0.002, 0.005, 0.02])
+
+
+def _toml_value(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf") if math.isinf(value) else repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
+    raise TypeError(value)  # pragma: no cover
+
+
+def _toml(top: dict[str, object], tables: dict[str, dict[str, object]]) -> str:
+    lines = [f"{key} = {_toml_value(value)}" for key, value in top.items()]
+    for name, table in tables.items():
+        lines.append(f"[{name}]")
+        lines += [f"{key} = {_toml_value(value)}" for key, value in table.items()]
+    return "\n".join(lines) + "\n"
+
+
+@st.composite
+def scenarios(draw: st.DrawFn) -> str:
+    """A scenario text: mostly well-formed TOML with odd values, sometimes raw text."""
+    if draw(st.integers(0, 9)) == 0:
+        return draw(st.text(max_size=40))
+    top: dict[str, object] = {"duration": draw(SMALL_DURATION)}  # runs stay short unless refused
+    if draw(st.booleans()):
+        top["duration"] = draw(st.one_of(SMALL_DURATION, st.sampled_from([0, -1, math.inf, math.nan, 1e12, "1"])))
+    if draw(st.booleans()):
+        top["dt"] = draw(st.one_of(DT, st.sampled_from([0, -0.001, 1.0, math.inf, "x"])))
+    robot = draw(st.sampled_from(["planar_elbow", "", "nope", *[f"urdf:{name}" for name in URDF_VARIANTS], 3]))
+    if robot != "planar_elbow":
+        top["robot"] = robot
+    for key in ("controller", "seed", "settle_tolerance", "locked_joints", "tip_frame", "unknown_key"):
+        if draw(st.integers(0, 3)) == 0:
+            choices = {"controller": st.sampled_from([*elbowsat.CONTROLLERS, "nope", ""]), "seed": ANY}
+            top[key] = draw(choices.get(key, ANY))
+    tables: dict[str, dict[str, object]] = {}
+    for name, keys in {
+        "trajectory": ("kind", "q0", "qf", "td", "tdd"),
+        "plant": ("torque_limit", "input_scaling", "disturbance", "payload", "substeps"),
+        "controller": ("K", "Lambda", "Gamma", "Psi0", "k1", "b", "theta_hat0", "regressor", "name", "nope"),
+        "output": ("log_every", "every"),
+    }.items():
+        if draw(st.booleans()):
+            table = {}
+            for key in keys:
+                if draw(st.integers(0, 2)) == 0:
+                    value = draw(ANY)
+                    if key in ("substeps", "log_every") and isinstance(value, (int, float)) and abs(value) > 4:
+                        value = 2  # bounded work per sample
+                    table[key] = value
+            tables[name] = table
+    return _toml(top, tables)
+
+
+def _materialize(text: str, folder: Path) -> Path:
+    for name, urdf in URDF_VARIANTS.items():
+        if f'"urdf:{name}"' in text:
+            path = folder / f"{name}.urdf"
+            path.write_text(urdf, encoding="utf-8")
+            text = text.replace(f'"urdf:{name}"', json.dumps(str(path)))
+    scenario = folder / "fuzz.toml"
+    scenario.write_text(text, encoding="utf-8")
+    return scenario
+
+
+def _check_outcome(code: int, err: str) -> None:
+    assert "Traceback" not in err, err
+    assert code in (0, 1, 2), (code, err)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert all(line.startswith("elbowsat: ") for line in lines), lines
+    errors = [line for line in lines if line.startswith("elbowsat: error: ")]
+    assert len(errors) == (1 if code == 2 else 0), lines
+
+
+@settings(
+    max_examples=40,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+@given(text=scenarios())
+def test_simulate_never_crashes(text, capsys):
+    folder = WORK / f"case{next(_COUNTER)}"
+    folder.mkdir()
+    scenario = _materialize(text, folder)
+    capsys.readouterr()
+    code = main(["simulate", str(scenario), "--no-figures", "--out", str(folder / "out")])
+    _check_outcome(code, capsys.readouterr().err)
+    OUTCOMES.append(code)
+    if code == 2:
+        assert not (folder / "out").exists()  # a refused run writes nothing
+    else:
+        assert {p.name for p in (folder / "out").iterdir()} == {"metrics.json", "run.npz", "scenario.json"}
+
+
+@settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(name=st.sampled_from(sorted(URDF_VARIANTS)), locked=st.booleans(), limit=st.sampled_from([None, 5.0, -1.0]))
+def test_urdf_variants_never_crash(name, locked, limit):
+    folder = WORK / f"urdf{next(_COUNTER)}"
+    folder.mkdir()
+    urdf = folder / f"{name}.urdf"
+    urdf.write_text(URDF_VARIANTS[name], encoding="utf-8")
+    text = f"robot = {json.dumps(str(urdf))}\nduration = 0.01\n"
+    text += 'locked_joints = ["elbow"]\n' if locked else ""
+    text += f"[plant]\ntorque_limit = {limit}\n" if limit is not None else ""
+    scenario = folder / "s.toml"
+    scenario.write_text(text, encoding="utf-8")
+    buffer = io.StringIO()
+    with contextlib.redirect_stderr(buffer), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["simulate", str(scenario), "--no-figures", "--out", str(folder / "out")])
+    _check_outcome(code, buffer.getvalue())
+    OUTCOMES.append(code)
+
+
+def _env() -> dict[str, str]:
+    env = os.environ.copy()
+    env["PYTHONPATH"] = str(Path(elbowsat.__file__).resolve().parent.parent)
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+WORST = {
+    "binary": b"\x89PNG\r\n\x1a\n\x00\xff\xfe" + bytes(range(256)),
+    "nested_arrays": b"a = " + b"[" * 100_000 + b"]" * 100_000 + b"\n",
+    "nested_tables": b"a = " + b"{b = " * 100_000 + b"1" + b"}" * 100_000 + b"\n",
+    "huge_duration": b"duration = 1e12\n",
+    "inf_duration": b"duration = inf\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(WORST))
+def test_the_worst_inputs(name, tmp_path, capsys):
+    path = tmp_path / f"{name}.toml"
+    path.write_bytes(WORST[name])
+    assert main(["simulate", str(path), "--no-figures", "--out", str(tmp_path / "out")]) == 2
+    _check_outcome(2, capsys.readouterr().err)
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_worst_inputs_as_real_processes(tmp_path):
+    """Started by the test as ``python -m elbowsat simulate FILE``: one line on stderr, exit 2."""
+    for name in ("binary", "nested_arrays"):
+        path = tmp_path / f"{name}.toml"
+        path.write_bytes(WORST[name])
+        proc = subprocess.run(
+            [sys.executable, "-m", "elbowsat", "simulate", str(path), "--no-figures", "--out", str(tmp_path / name)],
+            capture_output=True,
+            text=True,
+            env=_env(),
+            timeout=120,
+        )
+        assert proc.returncode == 2, (name, proc.stderr)
+        _check_outcome(proc.returncode, proc.stderr)
+        assert not (tmp_path / name).exists()
+
+
+@pytest.mark.parametrize("workers", ["0", "-2"])
+def test_compare_workers_must_be_positive(workers, capsys):
+    assert main(["compare", "--workers", workers, "--out", str(WORK / f"w{workers}")]) == 2
+    _check_outcome(2, capsys.readouterr().err)
+
+
+def test_the_fuzzing_reached_both_runs_and_refusals():
+    """The draws are not all refused at the first key: some runs complete (run after the fuzz tests)."""
+    if not OUTCOMES:
+        pytest.skip("run with the fuzz tests above")
+    assert {0, 2} <= set(OUTCOMES), OUTCOMES
