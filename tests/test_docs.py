@@ -1,0 +1,204 @@
+"""The docs stay true: their code blocks run, and their claims are checked against what runs.
+
+- every ``python`` block of README.md and docs/*.md runs (in a folder holding ``examples/`` and the
+  appendix's ``arm3.urdf``), except the ones listed in :data:`NOT_RUN` with the reason;
+- every ``toml`` block is a valid scenario that builds, or is marked invalid and fails as shown;
+- every ``elbowsat ...`` line of a ``bash`` block parses with the CLI's own parser;
+- every ``elbowsat: error: ...`` example is the message the code prints for that input;
+- the tables of docs/scenarios.md list exactly the scenario keys, the metrics and the series that
+  the code has, and the exit codes; api.md lists exactly ``CONTROLLERS``; the divergence times of
+  ``literal`` are the ones a run gives.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import re
+import shlex
+import sys
+from pathlib import Path
+
+import pytest
+
+import elbowsat
+from elbowsat import scenario as scenario_module
+from elbowsat.cli import _parser, main
+from elbowsat.result import SERIES
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+ROOT = Path(__file__).resolve().parent.parent
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+#: Python blocks not run here, by (file name, first line), with the reason.
+NOT_RUN = {
+    ("replay.md", "import elbowsat"): "needs a run folder and starts a meshcat server (tests/test_replay.py)",
+}
+
+
+def _blocks(lang: str) -> list[tuple[Path, int, str]]:
+    found = []
+    for path in DOCS:
+        text = path.read_text(encoding="utf-8")
+        for match in re.finditer(r"^```(\w*)\n(.*?)^```", text, re.S | re.M):
+            if match.group(1) == lang:
+                found.append((path, text[: match.start()].count("\n") + 1, match.group(2)))
+    return found
+
+
+def _id(block: tuple[Path, int, str]) -> str:
+    return f"{block[0].name}:{block[1]}"
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory) -> Path:
+    """A folder with ``examples/`` (a link to the repository's) and the appendix's ``arm3.urdf``."""
+    folder = tmp_path_factory.mktemp("docs")
+    (folder / "examples").symlink_to(ROOT / "examples")
+    urdf = (ROOT / "docs" / "bring-your-own-urdf.md").read_text(encoding="utf-8")
+    xml = re.search(r"## Appendix: `arm3.urdf`.*?```xml\n(.*?)```", urdf, re.S)
+    assert xml, "the appendix's arm3.urdf is gone"
+    (folder / "arm3.urdf").write_text(xml.group(1), encoding="utf-8")
+    return folder
+
+
+@pytest.mark.parametrize("block", _blocks("python"), ids=_id)
+def test_python_blocks_run(block, workdir, monkeypatch):
+    path, line, code = block
+    first = code.strip().splitlines()[0]
+    if (path.name, first) in NOT_RUN:
+        pytest.skip(NOT_RUN[(path.name, first)])  # listed, with its reason, in NOT_RUN
+    monkeypatch.chdir(workdir)
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    namespace = {"elbowsat": elbowsat, "__name__": "__docs__"}
+    with contextlib.redirect_stdout(io.StringIO()):
+        exec(compile(code, f"{path.name}:{line}", "exec"), namespace)  # noqa: S102 - the docs' own code
+
+
+@pytest.mark.parametrize("block", _blocks("toml"), ids=_id)
+def test_toml_blocks_are_scenarios(block, workdir, monkeypatch):
+    path, line, text = block
+    monkeypatch.chdir(workdir)
+    if "invalid TOML" in text:
+        with pytest.raises(elbowsat.ScenarioError, match="Cannot overwrite a value"):
+            scenario_module._parse_toml(text, "both.toml")
+        return
+    data = scenario_module._parse_toml(text, path.name)
+    if data.get("robot") == "path/to/arm.urdf":  # the placeholder: the three-link example has 3 joints
+        data["robot"] = "examples/three_link.urdf"
+    elbowsat.Scenario.from_dict(data).build()
+
+
+def _cli_lines() -> list[str]:
+    lines = []
+    for path, _, text in _blocks("bash"):
+        for line in text.splitlines():
+            if line.startswith("elbowsat "):
+                lines.append(line)
+    return lines
+
+
+@pytest.mark.parametrize("line", _cli_lines())
+def test_bash_lines_parse(line):
+    args = shlex.split(line, comments=True)[1:]
+    namespace = _parser().parse_args(args)
+    assert namespace.command == args[0]
+
+
+def _doc(name: str) -> str:
+    return (ROOT / "docs" / name).read_text(encoding="utf-8")
+
+
+def _documented_error(fragment: str) -> str:
+    """The documented ``elbowsat: error: ...`` line that contains ``fragment``, without its prefix."""
+    for _, _, text in _blocks("text"):
+        for line in text.splitlines():
+            if line.startswith("elbowsat: error: ") and fragment in line:
+                return line.removeprefix("elbowsat: error: ")
+    raise AssertionError(f"no documented error with {fragment!r}")
+
+
+def test_documented_error_messages_are_the_real_ones():
+    with pytest.raises(elbowsat.ScenarioError) as caught:
+        elbowsat.Scenario.from_dict({"trajectory": {"tdd": 1.0}})
+    assert str(caught.value) == _documented_error("trajectory.'tdd'")
+    with pytest.raises(elbowsat.InvalidGainError) as caught:
+        elbowsat.Scenario.from_dict({"controller_options": {"K": 0.4}}).build()
+    assert str(caught.value) == _documented_error("Lemma 1")
+    with pytest.raises(elbowsat.ElbowsatError) as caught:
+        elbowsat.Scenario.from_dict({"duration": 1e12}).run()
+    pattern = re.escape(_documented_error("would log"))
+    for shown, general in (("280\\ PB", r"[\d.]+\ [kMGTP]?B"), ("24\\ GB", r"[\d.]+\ [kMGTP]?B"), ("23299939", r"\d+")):
+        pattern = pattern.replace(shown, general)
+    assert re.fullmatch(pattern, str(caught.value)), str(caught.value)
+
+
+def test_documented_diverged_line(tmp_path, capsys):
+    out = tmp_path / "runs" / "literal"
+    os.chdir(tmp_path)
+    try:
+        code = main(["simulate", "planar_elbow_binding", "--controller", "literal", "--no-figures", "--out", "runs/literal"])
+    finally:
+        os.chdir(ROOT)
+    assert code == 1 and out.is_dir()
+    documented = re.search(r"^elbowsat: the run diverged at .*$", _doc("scenarios.md"), re.M)
+    assert documented and documented.group(0) in capsys.readouterr().out
+
+
+def _table_keys(markdown: str, heading: str) -> set[str]:
+    """The backticked names in the first column of the table under ``heading``."""
+    section = markdown.split(heading, 1)[1]
+    table = re.search(r"\n(\|.*?\n)(?!\|)", section, re.S)
+    assert table, heading
+    keys: set[str] = set()
+    for row in table.group(1).splitlines()[2:]:
+        keys.update(re.findall(r"`([^`]+)`", row.split("|")[1]))
+    return keys
+
+
+def test_scenarios_md_lists_every_key_and_no_other():
+    text = _doc("scenarios.md")
+    top = {key for key, kind in scenario_module._TOP.items() if kind != "table"}
+    assert _table_keys(text, "### Top level") == top
+    assert _table_keys(text, "### `[trajectory]`") == set(scenario_module._TRAJECTORY)
+    assert _table_keys(text, "### `[plant]`") == set(scenario_module._PLANT)
+    assert _table_keys(text, "### `[output]`") == set(scenario_module._OUTPUT)
+
+
+def test_scenarios_md_lists_every_metric_series_and_exit_code(section4_result):
+    text = _doc("scenarios.md")
+    assert _table_keys(text, "### `metrics.json`") == set(section4_result.metrics())
+    assert _table_keys(text, "### `run.npz`") == set(SERIES)
+    codes = re.findall(r"^\| (\d+) \|", text.split("### Exit codes", 1)[1], re.M)
+    assert codes == ["0", "1", "2", "130", "143"]
+
+
+def test_api_md_lists_every_controller():
+    listed = re.search(r"`CONTROLLERS`: `dict\[str, type\[Controller\]\]` by scenario name: (.*?) \(see", _doc("api.md"), re.S)
+    assert listed
+    assert set(re.findall(r"`([\w-]+)`", listed.group(1))) == set(elbowsat.CONTROLLERS)
+
+
+def test_literal_divergence_times_are_current():
+    text = " ".join(_doc("scenarios.md").split())
+    claim = re.search(
+        r"at t = ([\d.]+) s \(elbow, `(\w+)`\), ([\d.]+) s \(UR5, `(\w+)`\) and ([\d.]+) s \(Panda, `(\w+)`\)", text
+    )
+    assert claim, "the sentence on literal's divergence times moved"
+    for time, name in zip(claim.groups()[::2], claim.groups()[1::2]):
+        run = elbowsat.load_scenario(name, controller="literal").run()
+        assert run.diverged and f"{run.meta['diverged_at_s']:.3f}" == time, (name, run.meta["diverged_at_s"])
+    assert not elbowsat.load_scenario("planar_elbow", controller="literal").run().diverged  # "does not diverge"
+
+
+def test_help_lists_controllers_and_shipped_scenarios(capsys):
+    for command in ("simulate", "compare"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        out = capsys.readouterr().out
+        for name in [*elbowsat.CONTROLLERS, *scenario_module.shipped_scenarios()]:
+            assert name in out, (command, name)
