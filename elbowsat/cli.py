@@ -319,14 +319,18 @@ def _compare(args: argparse.Namespace) -> int:
         folder.commit()
     table = Table(title=f"scenario {scenario_name} · {Path(scenario.robot).stem} (‖p‖ in rad)")
     for column in ("controller", "RMS", "max", "final", "sat. [s]", "viol.", "status"):  # sat.: time at a bound
-        table.add_column(escape(column), justify="left" if column in ("controller", "status") else "right", no_wrap=True)
+        table.add_column(
+            escape(column), justify="left" if column in ("controller", "status") else "right", no_wrap=True
+        )
     for row in result.rows:
         label = f"{row['controller']} (ref.)" if row.get("reference") else row["controller"]
         if "error" in row:
             table.add_row(label, "–", "–", "–", "–", "–", f"failed: {row['error']}")
             continue
         if row.get("interrupted"):
-            table.add_row(label, "–", "–", "–", "–", str(row["limit_violations"]), f"interrupted {row['duration']:.3f} s")
+            table.add_row(
+                label, "–", "–", "–", "–", str(row["limit_violations"]), f"interrupted {row['duration']:.3f} s"
+            )
             continue
         if row["diverged"]:  # errors over a truncated run would mislead
             table.add_row(

@@ -72,7 +72,9 @@ class Plant:
             as_vector(robot.torque_limit if torque_limit is None else torque_limit, nv, "torque_limit")
         )
         if np.any(self.torque_limit <= 0):
-            raise InvalidGainError(f"torque_limit must be positive (the bound ū in N·m), got {self.torque_limit.tolist()}")
+            raise InvalidGainError(
+                f"torque_limit must be positive (the bound ū in N·m), got {self.torque_limit.tolist()}"
+            )
         self.input_scaling = readonly(as_vector(input_scaling, nv, "input_scaling"))
         if np.any(self.input_scaling <= 0):
             raise InvalidGainError(f"input_scaling must be positive (Assumption 1), got {self.input_scaling.tolist()}")

@@ -137,7 +137,8 @@ class Scenario:
         _check_type("robot", robot_name, "string")
         if not robot_name.strip():
             raise ScenarioError(
-                f"scenario key 'robot' is empty: give a registered robot ({format_choices(list(ROBOTS))}) or a URDF path"
+                f"scenario key 'robot' is empty: give a registered robot ({format_choices(list(ROBOTS))})"
+                " or a URDF path"
             )
         merged = default_scenario(robot_name).data if isinstance(robot_name, str) else {}
         merged = copy.deepcopy(merged)
@@ -406,7 +407,9 @@ def load_scenario(
     try:
         text = file.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{file} is not a TOML text file (byte {exc.start} is not UTF-8): give a .toml scenario") from exc
+        raise ScenarioError(
+            f"{file} is not a TOML text file (byte {exc.start} is not UTF-8): give a .toml scenario"
+        ) from exc
     except OSError as exc:
         raise ScenarioError(f"cannot read scenario {file}: {exc.strerror or exc}") from exc
     data = _parse_toml(text, str(file))

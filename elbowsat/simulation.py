@@ -78,9 +78,9 @@ def check_memory(need: int, samples: int, log_every: int) -> None:
     hint = max(int(np.ceil(2 * need * log_every / free)), 2 * log_every)
     if need > free:
         raise ResourceError(
-            f"this run would log {_format_bytes(need)} ({samples:.3g} samples, one in {log_every} recorded), more than the"
-            f" {_format_bytes(free)} of memory available: set [output] log_every = {hint} or more, or shorten"
-            " duration"
+            f"this run would log {_format_bytes(need)} ({samples:.3g} samples, one in {log_every} recorded),"
+            f" more than the {_format_bytes(free)} of memory available: set [output] log_every = {hint} or more,"
+            " or shorten duration"
         )
     if need > free / 2:
         warnings.warn(

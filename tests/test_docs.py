@@ -17,7 +17,6 @@ import io
 import os
 import re
 import shlex
-import sys
 from pathlib import Path
 
 import pytest
@@ -26,11 +25,6 @@ import elbowsat
 from elbowsat import scenario as scenario_module
 from elbowsat.cli import _parser, main
 from elbowsat.result import SERIES
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -66,22 +60,27 @@ def workdir(tmp_path_factory) -> Path:
     return folder
 
 
-@pytest.mark.parametrize("block", _blocks("python"), ids=_id)
+def _first_line(block: tuple[Path, int, str]) -> tuple[str, str]:
+    return block[0].name, block[2].strip().splitlines()[0]
+
+
+def test_blocks_not_run_still_exist():
+    assert set(NOT_RUN) <= {_first_line(block) for block in _blocks("python")}
+
+
+@pytest.mark.parametrize("block", [b for b in _blocks("python") if _first_line(b) not in NOT_RUN], ids=_id)
 def test_python_blocks_run(block, workdir, monkeypatch):
     path, line, code = block
-    first = code.strip().splitlines()[0]
-    if (path.name, first) in NOT_RUN:
-        pytest.skip(NOT_RUN[(path.name, first)])  # listed, with its reason, in NOT_RUN
     monkeypatch.chdir(workdir)
     monkeypatch.setenv("MPLBACKEND", "Agg")
     namespace = {"elbowsat": elbowsat, "__name__": "__docs__"}
     with contextlib.redirect_stdout(io.StringIO()):
-        exec(compile(code, f"{path.name}:{line}", "exec"), namespace)  # noqa: S102 - the docs' own code
+        exec(compile(code, f"{path.name}:{line}", "exec"), namespace)  # the docs' own code
 
 
 @pytest.mark.parametrize("block", _blocks("toml"), ids=_id)
 def test_toml_blocks_are_scenarios(block, workdir, monkeypatch):
-    path, line, text = block
+    path, _, text = block
     monkeypatch.chdir(workdir)
     if "invalid TOML" in text:
         with pytest.raises(elbowsat.ScenarioError, match="Cannot overwrite a value"):
@@ -95,7 +94,7 @@ def test_toml_blocks_are_scenarios(block, workdir, monkeypatch):
 
 def _cli_lines() -> list[str]:
     lines = []
-    for path, _, text in _blocks("bash"):
+    for _, _, text in _blocks("bash"):
         for line in text.splitlines():
             if line.startswith("elbowsat "):
                 lines.append(line)
@@ -141,7 +140,9 @@ def test_documented_diverged_line(tmp_path, capsys):
     out = tmp_path / "runs" / "literal"
     os.chdir(tmp_path)
     try:
-        code = main(["simulate", "planar_elbow_binding", "--controller", "literal", "--no-figures", "--out", "runs/literal"])
+        code = main(
+            ["simulate", "planar_elbow_binding", "--controller", "literal", "--no-figures", "--out", "runs/literal"]
+        )
     finally:
         os.chdir(ROOT)
     assert code == 1 and out.is_dir()
@@ -178,7 +179,9 @@ def test_scenarios_md_lists_every_metric_series_and_exit_code(section4_result):
 
 
 def test_api_md_lists_every_controller():
-    listed = re.search(r"`CONTROLLERS`: `dict\[str, type\[Controller\]\]` by scenario name: (.*?) \(see", _doc("api.md"), re.S)
+    listed = re.search(
+        r"`CONTROLLERS`: `dict\[str, type\[Controller\]\]` by scenario name: (.*?) \(see", _doc("api.md"), re.S
+    )
     assert listed
     assert set(re.findall(r"`([\w-]+)`", listed.group(1))) == set(elbowsat.CONTROLLERS)
 
@@ -189,7 +192,7 @@ def test_literal_divergence_times_are_current():
         r"at t = ([\d.]+) s \(elbow, `(\w+)`\), ([\d.]+) s \(UR5, `(\w+)`\) and ([\d.]+) s \(Panda, `(\w+)`\)", text
     )
     assert claim, "the sentence on literal's divergence times moved"
-    for time, name in zip(claim.groups()[::2], claim.groups()[1::2]):
+    for time, name in zip(claim.groups()[::2], claim.groups()[1::2], strict=True):
         run = elbowsat.load_scenario(name, controller="literal").run()
         assert run.diverged and f"{run.meta['diverged_at_s']:.3f}" == time, (name, run.meta["diverged_at_s"])
     assert not elbowsat.load_scenario("planar_elbow", controller="literal").run().diverged  # "does not diverge"

@@ -74,14 +74,15 @@ def _one_error_line(err: str, *fragments: str) -> str:
     return lines[0]
 
 
-def _consistent_run(folder: Path) -> dict[str, object]:
-    """The folder holds one run: metrics.json, scenario.json and run.npz agree with each other."""
+def _consistent_run(folder: Path, scenario: bool = True) -> dict[str, object]:
+    """The folder holds one run: metrics.json, run.npz (and scenario.json) agree with each other."""
     run = elbowsat.load_result(folder)
     metrics = json.loads((folder / "metrics.json").read_text())
-    scenario = json.loads((folder / "scenario.json").read_text())
     assert metrics == json.loads(json.dumps(run.metrics() | {"wall_time_s": metrics["wall_time_s"]}))
-    assert metrics["controller"] == run.meta["controller"] == scenario["controller"]
-    assert scenario == run.meta["scenario"]
+    assert metrics["controller"] == run.meta["controller"]
+    if scenario:
+        written = json.loads((folder / "scenario.json").read_text())
+        assert written == run.meta["scenario"] and written["controller"] == metrics["controller"]
     return metrics
 
 
@@ -94,8 +95,8 @@ def scenario_file(tmp_path: Path) -> Path:
 
 def test_a_second_run_into_a_full_folder_is_refused_and_touches_nothing(tmp_path, scenario_file, capsys):
     out = tmp_path / "R"
-    assert main(["simulate", str(scenario_file), "--out", str(out)]) == 0
-    assert {p.name for p in out.iterdir()} == DATA_FILES | FIGURES
+    assert main(["simulate", str(scenario_file), "--no-figures", "--out", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} == DATA_FILES
     before = _digest(out)
     capsys.readouterr()
     code = main(["simulate", str(scenario_file), "--controller", "pd-gravity", "--no-figures", "--out", str(out)])
@@ -108,6 +109,7 @@ def test_a_second_run_into_a_full_folder_is_refused_and_touches_nothing(tmp_path
 def test_overwrite_replaces_the_folder_as_a_whole(tmp_path, scenario_file, capsys):
     out = tmp_path / "R"
     assert main(["simulate", str(scenario_file), "--out", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} == DATA_FILES | FIGURES
     (out / "notes.txt").write_text("mine")
     code = main(
         ["simulate", str(scenario_file), "--controller", "pd-gravity", "--no-figures", "--out", str(out), "--overwrite"]
@@ -127,18 +129,20 @@ def test_an_empty_existing_folder_is_used(tmp_path, scenario_file):
 
 def test_compare_into_a_full_folder_is_refused_and_overwrite_replaces_it(tmp_path, scenario_file, capsys):
     out = tmp_path / "C"
-    args = ["compare", str(scenario_file), "--no-figures", "--workers", "1", "--out", str(out)]
-    assert main([*args, "--controllers", "proposed,pd-gravity"]) == 0
+    (out / "pd-gravity").mkdir(parents=True)  # an earlier comparison's files
+    (out / "pd-gravity" / "metrics.json").write_text("{}")
+    (out / "comparison.json").write_text("{}")
     before = _digest(out)
-    capsys.readouterr()
-    assert main([*args, "--controllers", "slotine-li"]) == 2
+    args = ["compare", str(scenario_file), "--no-figures", "--workers", "1", "--controllers", "slotine-li"]
+    assert main([*args, "--out", str(out)]) == 2
     _one_error_line(capsys.readouterr().err, str(out), "not empty")
     assert _digest(out) == before
-    assert main([*args, "--controllers", "slotine-li", "--overwrite"]) == 0
-    assert {p.name for p in out.iterdir()} == {"comparison.json", "slotine-li"}  # the old controllers are gone
+    assert main([*args, "--out", str(out), "--overwrite"]) == 0
+    assert {p.name for p in out.iterdir()} == {"comparison.json", "slotine-li"}  # the old controller is gone
     comparison = json.loads((out / "comparison.json").read_text())
     assert [row["controller"] for row in comparison["controllers"]] == ["slotine-li"]
     assert comparison["scenario_name"] == "short"
+    assert _consistent_run(out / "slotine-li", scenario=False)["controller"] == "slotine-li"
     assert _leftovers(tmp_path) == []
 
 

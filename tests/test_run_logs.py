@@ -117,7 +117,7 @@ def test_load_result_names_a_truncated_or_corrupt_run(tmp_path, full):
     start = info.header_offset + 30 + len(info.filename) + len(info.extra) + info.compress_size // 2
     damaged[start] ^= 0xFF
     (tmp_path / "flipped" / "run.npz").write_bytes(bytes(damaged))
-    with pytest.raises(RunFileError, match="corrupt|truncated"):
+    with pytest.raises(RunFileError, match=r"corrupt|truncated"):
         elbowsat.load_result(tmp_path / "flipped")
     with pytest.raises(RunFileError, match="no run found"):
         elbowsat.load_result(tmp_path / "absent")
@@ -133,7 +133,9 @@ def test_compare_is_reachable_after_a_plain_import():
     import subprocess
     import sys
 
-    code = "import sys, elbowsat; f = elbowsat.compare.compare; assert callable(f); assert 'matplotlib' not in sys.modules"
+    code = (
+        "import sys, elbowsat; f = elbowsat.compare.compare; assert callable(f); assert 'matplotlib' not in sys.modules"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, env=_env())
 
 

@@ -97,7 +97,7 @@ def test_compare_saves_every_controller_so_far(tmp_path):
     scenario.write_text(LONG, encoding="utf-8")
     out = tmp_path / "C"
     args = ["compare", str(scenario), "--controllers", "proposed,pd-gravity", "--workers", "2", "--out", str(out)]
-    code, err = _start_and_signal(args, tmp_path, out, signal.SIGTERM, 6.0)
+    code, err = _start_and_signal(args, tmp_path, out, signal.SIGTERM, 3.0)
     assert code == 143, err
     assert "Traceback" not in err and "interrupted by SIGTERM" in err
     assert sorted(p.name for p in out.iterdir()) == ["comparison.json", "pd-gravity", "proposed"]  # no figure
