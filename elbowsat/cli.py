@@ -57,7 +57,7 @@ def _catalogue() -> str:
 
     lines = ["controllers (--controller, --controllers):"]
     for name, cls in CONTROLLERS.items():
-        summary = (cls.__doc__ or "").strip().splitlines()[0].rstrip(".") if cls.__doc__ else ""
+        summary = (cls.__doc__ or "").strip().splitlines()[0].split("; see ")[0].rstrip(".") if cls.__doc__ else ""
         lines.append(f"  {name:16s} {summary}")
     lines.append("shipped scenarios (give the name instead of a file):")
     lines.append("  " + ", ".join(shipped_scenarios()))

@@ -13,6 +13,7 @@ import pytest
 
 import elbowsat
 from elbowsat.exceptions import OptionError, ResourceError, RunFileError
+from elbowsat import simulation
 from elbowsat.simulation import log_bytes
 
 #: Section 4 with the bounds binding (td = 0.5 s), cut to 0.4 s: 400 samples, saturated.
@@ -53,6 +54,16 @@ def test_a_run_that_cannot_fit_in_memory_is_refused_before_allocating():
         _run({"duration": 1e12})
     with pytest.raises(elbowsat.ScenarioError, match="finite"):
         _run({"duration": float("inf")})
+
+
+def test_a_run_over_half_the_memory_warns(monkeypatch, full):
+    need = log_bytes(2, 2, 6, full.steps + 1)
+    monkeypatch.setattr(simulation, "available_memory", lambda: int(need * 1.5))
+    with pytest.warns(UserWarning, match=r"over half of the .* available: \[output\] log_every = \d+"):
+        _run(BINDING)
+    monkeypatch.setattr(simulation, "available_memory", lambda: need - 1)
+    with pytest.raises(ResourceError):
+        _run(BINDING)
 
 
 def test_stop_ends_the_run_with_the_samples_done():
