@@ -69,6 +69,23 @@ def write_json(path: str | os.PathLike[str], content: Any) -> Path:
     return atomic_write(path, lambda handle: handle.write(text.encode()))
 
 
+#: A folder holding one of these is an elbowsat output, which ``overwrite`` may replace.
+OUTPUT_MARKERS = ("metrics.json", "run.npz", "comparison.json")
+
+
+def _check_replaceable(target: Path) -> None:
+    """Refuse to replace the current folder, one of its parents, or a folder that is not an output."""
+    here = Path.cwd().resolve()
+    resolved = target.resolve()
+    if resolved == here or resolved in here.parents:
+        raise OutputError(f"--overwrite would replace {target}, which holds the current folder: choose another --out")
+    if any(target.iterdir()) and not any((target / name).exists() for name in OUTPUT_MARKERS):
+        raise OutputError(
+            f"--overwrite refuses to replace {target}: it holds no {', '.join(OUTPUT_MARKERS)}, so it is not an"
+            " elbowsat run or comparison; remove it yourself or choose another --out"
+        )
+
+
 class RunFolder:
     """An output folder built under a temporary name beside ``target`` and renamed into place.
 
@@ -84,11 +101,13 @@ class RunFolder:
 
     Args:
         target: The folder the run ends up in.
-        overwrite: Replace a non-empty ``target`` as a whole (the CLI's ``--overwrite``).
+        overwrite: Replace a non-empty ``target`` as a whole (the CLI's ``--overwrite``). Only a
+            folder that holds one of :data:`OUTPUT_MARKERS` (an earlier run or comparison) is
+            replaced; never the current folder or one of its parents.
 
     Raises:
-        OutputError: If ``target`` is a file, is not empty (without ``overwrite``), or it or its
-            parent is not writable.
+        OutputError: If ``target`` is a file, is not empty (without ``overwrite``), is not an
+            output (with ``overwrite``), or it or its parent is not writable.
     """
 
     def __init__(self, target: str | os.PathLike[str], *, overwrite: bool = False) -> None:
@@ -104,6 +123,8 @@ class RunFolder:
                     f"output folder {target_} is not empty: choose another --out, or add --overwrite to replace"
                     " it as a whole"
                 )
+            if overwrite:
+                _check_replaceable(target_)
             if not os.access(target_, os.W_OK | os.X_OK):
                 raise OutputError(f"output folder {target_} is not writable: chmod u+w it, or choose another --out")
         parent = target_.absolute().parent

@@ -120,6 +120,20 @@ def test_overwrite_replaces_the_folder_as_a_whole(tmp_path, scenario_file, capsy
     assert _leftovers(tmp_path) == []
 
 
+def test_overwrite_never_replaces_a_folder_that_is_not_an_output(tmp_path, scenario_file, capsys, monkeypatch):
+    documents = tmp_path / "documents"
+    documents.mkdir()
+    (documents / "thesis.tex").write_text("years of work")
+    code = main(["simulate", str(scenario_file), "--no-figures", "--out", str(documents), "--overwrite"])
+    _one_error_line(capsys.readouterr().err, str(documents), "not an elbowsat run")
+    assert code == 2 and (documents / "thesis.tex").read_text() == "years of work"
+    (tmp_path / "metrics.json").write_text("{}")  # even if it looks like one: never the current folder
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", str(scenario_file), "--no-figures", "--out", ".", "--overwrite"]) == 2
+    _one_error_line(capsys.readouterr().err, "holds the current folder")
+    assert (documents / "thesis.tex").exists() and _leftovers(tmp_path) == []
+
+
 def test_an_empty_existing_folder_is_used(tmp_path, scenario_file):
     out = tmp_path / "R"
     out.mkdir()
@@ -159,12 +173,12 @@ def test_run_folder_commit_is_decided_by_the_rename(tmp_path):
     """Two writers that both passed the up-front check: the first rename wins, the second fails cleanly."""
     target = tmp_path / "R"
     first, second = RunFolder(target), RunFolder(target)
-    (first.path / "a").write_text("first")
-    (second.path / "a").write_text("second")
+    (first.path / "metrics.json").write_text("first")
+    (second.path / "metrics.json").write_text("second")
     first.commit()
     with pytest.raises(OutputError, match="taken by another run"):
         second.commit()
-    assert (target / "a").read_text() == "first"
+    assert (target / "metrics.json").read_text() == "first"
     assert not second.path.exists()
     with RunFolder(target, overwrite=True) as third:
         (third.path / "b").write_text("third")
