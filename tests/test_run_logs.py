@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import elbowsat
-from elbowsat.exceptions import OptionError, ResourceError, RunFileError
 from elbowsat import simulation
+from elbowsat.exceptions import OptionError, ResourceError, RunFileError
 from elbowsat.simulation import log_bytes
 
 #: Section 4 with the bounds binding (td = 0.5 s), cut to 0.4 s: 400 samples, saturated.
