@@ -109,3 +109,26 @@ def test_compare_saves_every_controller_so_far(tmp_path):
         assert row["status"] == run.status == "interrupted"
         assert row["steps"] == run.steps < 120_000
     assert not _staging(tmp_path, "C")
+
+
+def test_a_signal_while_the_files_are_written_lets_them_finish(tmp_path, monkeypatch, capsys):
+    """SIGINT sent to this process while ``simulate`` draws its figures (in-process ``main``)."""
+    from elbowsat import cli
+
+    draw = cli._figures
+
+    def figures_then_signal(result, out):
+        os.kill(os.getpid(), signal.SIGINT)  # handled by StopOnSignal: a flag, no exception
+        return draw(result, out)
+
+    monkeypatch.setattr(cli, "_figures", figures_then_signal)
+    scenario = tmp_path / "short.toml"
+    scenario.write_text("duration = 0.2\n", encoding="utf-8")
+    out = tmp_path / "R"
+    assert cli.main(["simulate", str(scenario), "--out", str(out)]) == 130
+    assert "SIGINT after the run had ended" in capsys.readouterr().err
+    from elbowsat.plotting import FIGURES
+
+    assert {p.name for p in out.iterdir()} == {"metrics.json", "run.npz", "scenario.json", *FIGURES}
+    assert json.loads((out / "metrics.json").read_text())["status"] != "interrupted"  # the run was complete
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
