@@ -4,7 +4,8 @@ Each test starts the command as a child process on a long run (120 s of the elbo
 of work), waits until its temporary run folder exists (the run has started), lets it run for about
 a second, sends the signal, and then checks the exit status (130 for SIGINT, 143 for SIGTERM) and
 what is on disk, file by file: the samples done so far with status ``interrupted``, no figure,
-nothing left under a temporary name.
+nothing left under a temporary name. The last test sends SIGINT to the test's own process while an
+in-process ``main`` draws its figures.
 """
 
 from __future__ import annotations
