@@ -66,6 +66,19 @@ def test_a_run_over_half_the_memory_warns(monkeypatch, full):
         _run(BINDING)
 
 
+def test_the_cli_prints_the_memory_warning_in_one_line(monkeypatch, tmp_path, capsys, full):
+    from elbowsat.cli import main
+
+    need = log_bytes(2, 2, 6, full.steps + 1)
+    monkeypatch.setattr(simulation, "available_memory", lambda: int(need * 1.5))
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("duration = 0.4\n[trajectory]\ntd = 0.5\n", encoding="utf-8")
+    assert main(["simulate", str(scenario), "--no-figures", "--out", str(tmp_path / "R")]) == 0
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert any(line.startswith("elbowsat: warning: this run will hold") for line in lines), lines
+    assert all(line.startswith("elbowsat: ") for line in lines), lines
+
+
 def test_stop_ends_the_run_with_the_samples_done():
     asked = []
 
