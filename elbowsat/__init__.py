@@ -22,8 +22,12 @@ from elbowsat.exceptions import (
     FeasibilityWarning,
     InvalidGainError,
     NonFiniteError,
+    OptionError,
+    OutputError,
     ReplayError,
+    ResourceError,
     RobotError,
+    RunFileError,
     SamplingMarginWarning,
     ScenarioError,
     ShapeError,
@@ -59,13 +63,17 @@ __all__ = [
     "LiteralAdaptiveSaturatedController",
     "ModelReference",
     "NonFiniteError",
+    "OptionError",
+    "OutputError",
     "Plant",
     "Quintic",
     "Reference",
     "Regressor",
     "ReplayError",
+    "ResourceError",
     "Robot",
     "RobotError",
+    "RunFileError",
     "SamplingMarginWarning",
     "Scenario",
     "ScenarioError",
@@ -88,3 +96,12 @@ __all__ = [
     "saturate",
     "simulate",
 ]
+
+
+def __getattr__(name: str) -> object:
+    """``elbowsat.compare``, the comparison module, imported on first use (it starts worker processes)."""
+    if name == "compare":
+        import importlib
+
+        return importlib.import_module("elbowsat.compare")
+    raise AttributeError(f"module 'elbowsat' has no attribute {name!r}")

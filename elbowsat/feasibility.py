@@ -26,6 +26,9 @@ from elbowsat.trajectories.base import Trajectory
 
 __all__ = ["Feasibility", "assess"]
 
+#: Most samples of the desired path (a path longer than this many periods is sampled more coarsely).
+_MAX_SAMPLES = 100_000
+
 
 class Feasibility(NamedTuple):
     """Torque demands of a scenario against its actuators, per joint, in N·m.
@@ -114,15 +117,17 @@ def assess(
         capacity: ψ_i ū_i in N·m, shape (nv,).
         disturbance: Bound w̄ of the disturbance in N·m.
         trajectory: The desired motion; q_f is its value at ``horizon``.
-        horizon: Time over which the path is sampled, in s (the run's duration).
-        dt: Sampling step of the path in s (the control period).
+        horizon: The run's duration in s; the path is sampled up to it, or up to t_d for a
+            rest-to-rest move.
+        dt: Sampling step of the path in s (the control period; coarser past 100 000 samples).
     """
     data = model.createData()
     peak = np.zeros(model.nv)
-    steps = max(round(horizon / dt), 1)
-    for k in range(steps + 1):
-        ref = trajectory(k * dt)
+    moving = min(horizon, float(getattr(trajectory, "td", horizon)))  # a rest-to-rest move holds q_f after t_d
+    steps = max(min(round(moving / dt), _MAX_SAMPLES), 1)
+    for t in np.linspace(0.0, moving, steps + 1):
+        ref = trajectory(float(t))
         peak = np.maximum(peak, np.abs(pin.rnea(model, data, ref.q, ref.v, ref.a)))
-    final = trajectory(steps * dt).q
+    final = trajectory(horizon).q
     hold = np.abs(np.asarray(pin.computeGeneralizedGravity(model, data, final)))
     return Feasibility(np.asarray(capacity, dtype=float), hold + disturbance, peak + disturbance)
