@@ -43,6 +43,8 @@ SERIES = {
     "t": "time of the sample [s]",
     "q": "configuration, (steps, nq)",
     "v": "velocity [rad/s], (steps, nv)",
+    "q_meas": "configuration the controller read from the sensor, (steps, nq)",
+    "v_meas": "velocity the controller read from the sensor [rad/s], (steps, nv)",
     "q_d": "desired configuration, (steps, nq)",
     "v_d": "desired velocity [rad/s], (steps, nv)",
     "a_d": "desired acceleration [rad/s²], (steps, nv)",

@@ -25,7 +25,8 @@ from elbowsat._version import __version__
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.base import Controller
 from elbowsat.exceptions import ScenarioError, ShapeError
-from elbowsat.plant import Plant
+from elbowsat.plants import Plant, build_plant
+from elbowsat.plants.factory import check_realism
 from elbowsat.regressor import Regressor
 from elbowsat.result import DEFAULT_SETTLE_TOLERANCE, SimulationResult
 from elbowsat.robots import ROBOTS, Robot, load_robot
@@ -62,6 +63,7 @@ _TOP = {
     "tip_frame": "string",
     "trajectory": "table",
     "plant": "table",
+    "sensor": "table",
     "controller_options": "table",
 }
 _TRAJECTORY = {"kind": "string", "q0": "vector", "qf": "vector", "td": "number"}
@@ -71,6 +73,19 @@ _PLANT = {
     "disturbance": "number",
     "payload": "number",
     "substeps": "integer",
+    "viscous_friction": "diagonal",
+    "coulomb_friction": "diagonal",
+    "coulomb_width": "number",
+    "armature": "diagonal",
+    "delay": "integer",
+    "engine": "string",
+}
+_SENSOR = {
+    "position_resolution": "number",
+    "position_noise": "number",
+    "velocity_noise": "number",
+    "velocity": "string",
+    "velocity_cutoff": "number",
 }
 _KINDS = {
     "number": "a number",
@@ -137,14 +152,14 @@ class Scenario:
         merged = copy.deepcopy(merged)
         for key, value in raw.items():
             if _TOP[key] == "table":
-                table = {"trajectory": _TRAJECTORY, "plant": _PLANT}.get(key)
+                table = {"trajectory": _TRAJECTORY, "plant": _PLANT, "sensor": _SENSOR}.get(key)
                 if not isinstance(value, dict):
                     raise ScenarioError(f"scenario key {key!r} must be a table ([{key}])")
                 if table is not None:
                     _check_keys(value, table, f"{key}.")
                     for sub, item in value.items():
                         _check_type(f"{key}.{sub}", item, table[sub])
-                    merged[key].update(value)
+                    merged.setdefault(key, {}).update(value)
                 else:
                     merged[key] = dict(value)
             else:
@@ -202,6 +217,7 @@ class Scenario:
             raise ScenarioError(
                 f"unknown trajectory.kind {kind!r}: choose one of {format_choices(sorted(TRAJECTORIES))}"
             )
+        check_realism(self.data["plant"], self.data.get("sensor", {}), self.dt)
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario as plain values (for JSON), with ``[controller]`` as ``controller_options``."""
@@ -239,16 +255,7 @@ class Scenario:
                 )
         q0, qf = _default_move(robot.model) if "q0" not in traj or "qf" not in traj else (None, None)
         trajectory = TRAJECTORIES[traj["kind"]](robot.model, traj.get("q0", q0), traj.get("qf", qf), float(traj["td"]))
-        rng = np.random.default_rng(self.seed)
-        plant = Plant(
-            robot,
-            torque_limit=robot.torque_limit,
-            input_scaling=plant_spec["input_scaling"],
-            disturbance=float(plant_spec["disturbance"]),
-            payload=float(plant_spec["payload"]),
-            rng=rng,
-            substeps=int(plant_spec.get("substeps", 1)),
-        )
+        plant = build_plant(robot, plant_spec, self.data.get("sensor", {}), seed=self.seed, dt=self.dt)
         controller = CONTROLLERS[self.controller].from_options(
             robot, dt=self.dt, torque_limit=robot.torque_limit, options=self.data["controller_options"], plant=plant
         )

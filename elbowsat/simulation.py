@@ -13,7 +13,8 @@ from elbowsat._validation import as_vector
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.exceptions import NonFiniteError
-from elbowsat.plant import Plant
+from elbowsat.plants.base import Plant
+from elbowsat.plants.sensor import DelayLine
 from elbowsat.result import SimulationResult
 from elbowsat.trajectories.base import Trajectory
 
@@ -35,9 +36,11 @@ def simulate(
 ) -> SimulationResult:
     """Run the closed loop for ``duration`` seconds.
 
-    At each sample t_k = k dt the controller reads (q, q̇) and the reference, returns u, and the
-    plant integrates (1) over [t_k, t_k + dt] with u held. The run starts at rest at ``q0``
-    (default: the trajectory's start). It stops early, marked diverged, on a non-finite or
+    At each sample t_k = k dt the controller reads the plant's sensor (q̃, q̃̇) and the reference,
+    returns u, and the plant integrates (1) over [t_k, t_k + dt] with the torque that reaches it
+    then (u of t_{k−d} for a delay of d periods, zero before the first arrives) held. The log holds
+    the true state and what the controller saw; the tracking error p is the true one.
+    The run starts at rest at ``q0`` (default: the trajectory's start). It stops early, marked diverged, on a non-finite or
     runaway state (‖q̇‖∞ > :data:`RUNAWAY_VELOCITY`) or when the controller's own state becomes
     non-finite; what was recorded up to then is kept.
 
@@ -61,6 +64,9 @@ def simulate(
     v = np.zeros(model.nv)
     Lambda = getattr(controller, "Lambda", 0.0)  # r = ṗ for controllers without a Λ
     controller.reset()
+    sensor = plant.sensor
+    sensor.reset(dt)
+    delay_line = DelayLine(plant.delay, model.nv)
 
     nq, nv = model.nq, model.nv
     n_theta = int(controller.state.theta_hat.size)
@@ -68,6 +74,8 @@ def simulate(
         "t": np.empty(total),
         "q": np.empty((total, nq)),
         "v": np.empty((total, nv)),
+        "q_meas": np.empty((total, nq)),
+        "v_meas": np.empty((total, nv)),
         "q_d": np.empty((total, nq)),
         "v_d": np.empty((total, nv)),
         "a_d": np.empty((total, nv)),
@@ -91,17 +99,19 @@ def simulate(
         for k in range(total):
             t = k * dt
             ref = trajectory(t)
+            q_meas, v_meas = sensor.measure(q, v)
             try:
-                u = controller.update(q, v, ref.q, ref.v, ref.a)
+                u = controller.update(q_meas, v_meas, ref.q, ref.v, ref.a)
             except NonFiniteError as exc:
                 diverged, reason, t_stop = True, str(exc), t
                 break
             state = controller.state
             p = controller.tracking_error(q, ref.q)
-            step = plant.step(q, v, u, dt)
+            step = plant.step(q, v, delay_line.push(u), dt)
             violations += step.violated
             buf["t"][k] = t
             buf["q"][k], buf["v"][k] = q, v
+            buf["q_meas"][k], buf["v_meas"][k] = q_meas, v_meas
             buf["q_d"][k], buf["v_d"][k], buf["a_d"][k] = ref.q, ref.v, ref.a
             buf["p"][k] = p
             buf["r"][k] = sliding_errors(p, v - ref.v, ref.v, ref.a, Lambda).r  # (5)
@@ -130,6 +140,7 @@ def simulate(
         "controller": controller.name,
         "dt": dt,
         "torque_limit": plant.torque_limit.tolist(),
+        "plant": plant.describe(),
         "limit_violations": violations,
         "diverged": diverged,
         "divergence_reason": reason,

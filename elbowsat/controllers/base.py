@@ -16,7 +16,7 @@ from elbowsat.robots import Robot
 from elbowsat.saturation import saturate
 
 if TYPE_CHECKING:
-    from elbowsat.plant import Plant
+    from elbowsat.plants.base import Plant
 
 __all__ = ["Controller", "ControllerState"]
 

@@ -23,7 +23,7 @@ from elbowsat.inertial import scaled_model
 from elbowsat.robots import Robot
 
 if TYPE_CHECKING:
-    from elbowsat.plant import Plant
+    from elbowsat.plants.base import Plant
 
 __all__ = ["DEFAULT_NATURAL_FREQUENCY", "ComputedTorqueController"]
 

@@ -18,7 +18,7 @@ from elbowsat.exceptions import ScenarioError
 from elbowsat.robots import Robot
 
 if TYPE_CHECKING:
-    from elbowsat.plant import Plant
+    from elbowsat.plants.base import Plant
 
 __all__ = ["OracleController"]
 

@@ -1,0 +1,181 @@
+r"""The true robot of eq. (1) as the simulator sees it: a small base class shared by every engine.
+
+.. math:: D(q)\,\ddot q + C(q, \dot q)\,\dot q + G(q) = \Psi u + w - \tau_f(\dot q), \qquad |u_i| \le \bar u_i
+          \quad (1), (2)
+
+The paper's plant is (1) with τ_f = 0 and the joint's rotor inertia (armature) in D. The
+effects the paper leaves out — friction τ_f, armature, a sensor between the arm and the controller
+and a delay between the controller and the actuators — are the plant's, and no controller knows
+them (docs/theory.md, "The plant's unmodelled effects"). A subclass integrates the dynamics over
+one control period (:meth:`Plant._advance`); everything else — the actuators' clipping to ±ū, the
+input scaling Ψ and the disturbance draw — happens here, identically for every engine.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from elbowsat._validation import as_vector, readonly
+from elbowsat.exceptions import InvalidGainError
+from elbowsat.inertial import with_payload
+from elbowsat.plants.sensor import Sensor
+from elbowsat.robots import Robot
+
+__all__ = ["DEFAULT_COULOMB_WIDTH", "Plant", "PlantStep"]
+
+#: Velocity scale v_s of the smooth Coulomb model tanh(q̇ / v_s), in rad/s (or m/s).
+DEFAULT_COULOMB_WIDTH = 0.02
+
+
+class PlantStep(NamedTuple):
+    """State after one control period.
+
+    Attributes:
+        q: Configuration, shape (nq,).
+        v: Velocity in rad/s, shape (nv,).
+        u: Torque the actuators applied, clipped to ±ū, in N·m, shape (nv,).
+        w: Disturbance drawn for the period, in N·m, shape (nv,).
+        violated: Whether the commanded torque exceeded ū on some joint.
+    """
+
+    q: NDArray[np.float64]
+    v: NDArray[np.float64]
+    u: NDArray[np.float64]
+    w: NDArray[np.float64]
+    violated: bool
+
+
+class Plant(ABC):
+    """The true arm: unknown inertias (and payload), Ψ, w, friction, armature, sensor and delay.
+
+    The control u is held constant over each period (zero-order hold); the actuators clip it to
+    ±ū and count the samples where the command exceeded the bound; then the engine integrates.
+
+    Args:
+        robot: The robot; its model holds the true rigid-body inertial parameters.
+        torque_limit: Actuator bound ū in N·m, scalar or shape (nv,); default: the robot's.
+        input_scaling: Diagonal of the true Ψ, positive, scalar or shape (nv,).
+        disturbance: Bound w̄: each w_i is uniform in [−w̄, w̄], redrawn every period, in N·m.
+        payload: Point mass in kg at the robot's tip frame, unknown to the controller.
+        rng: Generator of the disturbance draws (seed it from the scenario).
+        substeps: Integration sub-intervals per control period (at least; an engine may add some).
+        viscous_friction: b ≥ 0 per joint, in N·m·s/rad, scalar or shape (nv,).
+        coulomb_friction: Dry friction level f_c ≥ 0 per joint, in N·m, scalar or shape (nv,).
+        coulomb_width: v_s > 0 of the smooth Coulomb model, in rad/s (Pinocchio engine only).
+        armature: Rotor inertia reflected at each joint, ≥ 0, in kg·m², scalar or shape (nv,).
+        sensor: What the controller reads; default: the exact state.
+        delay: Whole control periods between the measurement and the torque it produces, ≥ 0.
+
+    Attributes:
+        model: The true rigid-body model (payload included, armature not), for the oracle and θ.
+    """
+
+    #: The engine's name in a scenario (``[plant] engine``).
+    engine: ClassVar[str] = ""
+
+    def __init__(
+        self,
+        robot: Robot,
+        *,
+        torque_limit: ArrayLike | None = None,
+        input_scaling: ArrayLike = 1.0,
+        disturbance: float = 0.0,
+        payload: float = 0.0,
+        rng: np.random.Generator | None = None,
+        substeps: int = 1,
+        viscous_friction: ArrayLike = 0.0,
+        coulomb_friction: ArrayLike = 0.0,
+        coulomb_width: float = DEFAULT_COULOMB_WIDTH,
+        armature: ArrayLike = 0.0,
+        sensor: Sensor | None = None,
+        delay: int = 0,
+    ) -> None:
+        nv = robot.nv
+        self.robot = robot
+        self.torque_limit = readonly(
+            as_vector(robot.torque_limit if torque_limit is None else torque_limit, nv, "torque_limit")
+        )
+        self.input_scaling = readonly(as_vector(input_scaling, nv, "input_scaling"))
+        if np.any(self.input_scaling <= 0):
+            raise InvalidGainError(f"input_scaling must be positive (Assumption 1), got {self.input_scaling.tolist()}")
+        if not (np.isfinite(disturbance) and disturbance >= 0):
+            raise InvalidGainError(f"disturbance must be a non-negative bound in N·m, got {disturbance}")
+        if not (np.isfinite(payload) and payload >= 0):
+            raise InvalidGainError(f"payload must be a non-negative mass in kg, got {payload}")
+        if int(substeps) < 1:
+            raise InvalidGainError(f"substeps must be at least 1, got {substeps}")
+        self.viscous_friction = _non_negative(viscous_friction, nv, "viscous_friction", "N·m·s/rad")
+        self.coulomb_friction = _non_negative(coulomb_friction, nv, "coulomb_friction", "N·m")
+        self.armature = _non_negative(armature, nv, "armature", "kg·m²")
+        if not (np.isfinite(coulomb_width) and coulomb_width > 0):
+            raise InvalidGainError(f"coulomb_width must be a positive velocity in rad/s, got {coulomb_width}")
+        if isinstance(delay, bool) or int(delay) != delay or delay < 0:
+            raise InvalidGainError(f"delay must be a whole number of control periods ≥ 0, got {delay}")
+        self.coulomb_width = float(coulomb_width)
+        self.delay = int(delay)
+        self.disturbance = float(disturbance)
+        self.payload = float(payload)
+        self.substeps = int(substeps)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        tip = robot.tip_frame or str(robot.model.frames[robot.model.nframes - 1].name)
+        self.tip_frame = tip
+        self.model = with_payload(robot.model, tip, self.payload) if self.payload else robot.model
+        self.data = self.model.createData()
+        self.sensor = sensor if sensor is not None else Sensor(robot.model)
+
+    @property
+    def has_friction(self) -> bool:
+        """Whether any joint has viscous or Coulomb friction."""
+        return bool(np.any(self.viscous_friction > 0) or np.any(self.coulomb_friction > 0))
+
+    def step(self, q: NDArray[np.float64], v: NDArray[np.float64], u_cmd: NDArray[np.float64], dt: float) -> PlantStep:
+        """Apply ``u_cmd`` for ``dt`` seconds from (q, v) and return the new state.
+
+        Args:
+            q: Configuration, shape (nq,).
+            v: Velocity in rad/s, shape (nv,).
+            u_cmd: Torque that reaches the actuators in N·m, shape (nv,).
+            dt: Control period in s.
+        """
+        limit = self.torque_limit
+        violated = bool(np.any(np.abs(u_cmd) > limit))
+        u = np.clip(u_cmd, -limit, limit)
+        w = self.rng.uniform(-self.disturbance, self.disturbance, size=u.size) if self.disturbance else 0.0 * u
+        tau = self.input_scaling * u + w
+        q, v = self._advance(q, v, tau, dt)
+        return PlantStep(q, v, u, w, violated)
+
+    @abstractmethod
+    def _advance(
+        self, q: NDArray[np.float64], v: NDArray[np.float64], tau: NDArray[np.float64], dt: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Integrate (1) over ``dt`` seconds with the joint torque ``tau`` (N·m, shape (nv,)) held."""
+
+    def describe(self) -> dict[str, object]:
+        """The plant's engine and unmodelled effects, as plain values (for a run's metadata)."""
+        return {
+            "engine": self.engine,
+            "viscous_friction": self.viscous_friction.tolist(),
+            "coulomb_friction": self.coulomb_friction.tolist(),
+            "armature": self.armature.tolist(),
+            "delay": self.delay,
+            "sensor": self.sensor.describe(),
+        }
+
+    def min_inertia(self, q: NDArray[np.float64]) -> float:
+        """λ_min(D(q) + diag(armature)) in kg·m², the smallest inertia a torque meets at ``q``."""
+        D = np.asarray(pin.crba(self.model, self.data, q))
+        D = np.triu(D) + np.triu(D, 1).T + np.diag(self.armature)
+        return float(np.linalg.eigvalsh(D)[0])
+
+
+def _non_negative(value: ArrayLike, n: int, name: str, unit: str) -> NDArray[np.float64]:
+    vector = as_vector(value, n, name)
+    if not np.all(np.isfinite(vector)) or np.any(vector < 0):
+        raise InvalidGainError(f"{name} must be ≥ 0 in {unit} on every joint, got {vector.tolist()}")
+    return readonly(vector)
