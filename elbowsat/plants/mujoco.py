@@ -120,16 +120,16 @@ class MujocoPlant(Plant):
             joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
         for i, name in enumerate(names, start=1):
             k = model.idx_vs[i]
-            joints[name].damping = float(self.viscous_friction[k])
+            joints[name].damping = [float(self.viscous_friction[k]), 0.0, 0.0]  # linear term only
             joints[name].armature = float(self.armature[k])
             joints[name].frictionloss = float(self.coulomb_friction[k])
         if self.payload:
             frame = model.frames[model.getFrameId(self.tip_frame)]
             parent = spec.joint(names[frame.parentJoint - 1]).parent  # the body the joint moves
             lever = np.array(frame.placement.translation)
-            body = parent.add_body(name="elbowsat_payload", pos=lever, mass=self.payload)
+            body = parent.add_body(name="elbowsat_payload", pos=lever)
             body.explicitinertial = True
-            body.inertia = np.zeros(3)
+            body.mass, body.ipos, body.inertia = self.payload, np.zeros(3), np.zeros(3)  # a point mass
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
         spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         spec.option.gravity = np.array(self.model.gravity.linear)
