@@ -17,7 +17,6 @@ from abc import ABC, abstractmethod
 from typing import ClassVar, NamedTuple
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._validation import as_vector, readonly
@@ -166,12 +165,6 @@ class Plant(ABC):
             "delay": self.delay,
             "sensor": self.sensor.describe(),
         }
-
-    def min_inertia(self, q: NDArray[np.float64]) -> float:
-        """λ_min(D(q) + diag(armature)) in kg·m², the smallest inertia a torque meets at ``q``."""
-        D = np.asarray(pin.crba(self.model, self.data, q))
-        D = np.triu(D) + np.triu(D, 1).T + np.diag(self.armature)
-        return float(np.linalg.eigvalsh(D)[0])
 
 
 def _non_negative(value: ArrayLike, n: int, name: str, unit: str) -> NDArray[np.float64]:

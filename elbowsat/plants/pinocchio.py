@@ -6,11 +6,12 @@ Friction: viscous b q̇ plus a *smooth* Coulomb term f_c tanh(q̇ / v_s) of widt
 (``coulomb_width``, default 0.02 rad/s). The smooth model is a right-hand side that RK4 integrates
 honestly: it is Lipschitz, so the error stays of order h⁴, whereas sign(q̇) would make RK4 chatter
 around q̇ = 0 with an error of order h. Its price is stiffness: near q̇ = 0 the friction acts as a
-damper of slope f_c / v_s, which RK4 at step h resolves only while h (b + f_c / v_s) / λ_min(D) ≤ 1
-(its real-axis stability limit is 2.79). The plant therefore adds RK4 sub-steps when friction is on,
-with λ_min(D + diag(J_a)) taken at the first configuration it integrates from. Below |q̇| ≈ v_s the
-joint creeps instead of sticking: a real joint holds a static torque up to f_c, this one yields at
-a speed of about v_s τ / f_c.
+damper of slope B = diag(b + f_c / v_s). The fastest rate it sets is λ_max((D + diag(J_a))⁻¹ B), and
+RK4 at step h is stable on the real axis up to h λ = 2.79. With friction on, the plant therefore
+chooses, at the start of every control period, the number of RK4 sub-steps that keeps
+h λ_max ≤ 1 at the current configuration (at least ``substeps``). Below |q̇| ≈ v_s the joint creeps
+instead of sticking: a real joint holds a static torque up to f_c, this one yields at a speed of
+about v_s τ / f_c.
 
 Armature J_a goes into Pinocchio's ``model.armature``, which ABA and CRBA add to D's diagonal.
 """
@@ -55,22 +56,29 @@ class PinocchioPlant(Plant):
             self._dynamics = self.model
         self._dyn_data = self._dynamics.createData()
         self._friction = self.has_friction
-        self._substeps: int | None = None if self._friction else self.substeps
+        self._slope = np.sqrt(self.viscous_friction + self.coulomb_friction / self.coulomb_width)
+
+    def friction_rate(self, q: NDArray[np.float64]) -> float:
+        """λ_max((D(q) + diag(J_a))⁻¹ B) in 1/s, B = diag(b + f_c / v_s): friction's fastest rate."""
+        data = self._dyn_data
+        D = np.asarray(pin.crba(self._dynamics, data, q))
+        D = np.triu(D) + np.triu(D, 1).T
+        L = np.linalg.cholesky(D)
+        M = np.linalg.solve(L, np.diag(self._slope))  # L⁻¹ B^½; its Gram matrix has D⁻¹B's eigenvalues
+        return float(np.linalg.eigvalsh(M.T @ M)[-1])
 
     def substeps_for(self, q: NDArray[np.float64], dt: float) -> int:
-        """RK4 sub-steps per period: ``substeps``, or more so that h (b + f_c/v_s) / λ_min(D) ≤ 1."""
+        """RK4 sub-steps per period: ``substeps``, or more so that h λ_max((D + diag J_a)⁻¹ B) ≤ 1."""
         if not self._friction:
             return self.substeps
-        slope = float(np.max(self.viscous_friction + self.coulomb_friction / self.coulomb_width))
-        return max(self.substeps, math.ceil(dt * slope / self.min_inertia(q)))
+        return max(self.substeps, math.ceil(dt * self.friction_rate(q)))
 
     def _advance(
         self, q: NDArray[np.float64], v: NDArray[np.float64], tau: NDArray[np.float64], dt: float
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        if self._substeps is None:
-            self._substeps = self.substeps_for(q, dt)
-        h = dt / self._substeps
-        for _ in range(self._substeps):
+        substeps = self.substeps_for(q, dt)
+        h = dt / substeps
+        for _ in range(substeps):
             q, v = self._rk4(q, v, tau, h)
         return q, v
 

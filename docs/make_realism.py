@@ -1,0 +1,314 @@
+"""Regenerate the realism study: docs/realism.md and docs/figures/realism/.
+
+Run from the repository root (no install needed; the repository is put on ``sys.path``; MuJoCo must
+be installed, ``pip install 'elbowsat[mujoco]'``):
+
+    python docs/make_realism.py
+
+Every controller (and ``proposed`` without its robust term, an ablation) runs on the binding
+scenarios of the elbow, UR5 and Panda, shortened to :data:`DURATION` s, under one unmodelled effect
+at a time — friction, sensing, delay — then all of them together on both engines. Two worker
+processes; about 5 minutes on 2 free cores. Every run uses the scenario's fixed seed, so the tables
+are reproducible to the last digit (the timing section is not).
+
+The generated part of ``docs/realism.md`` (between the ``realism:begin`` and ``realism:end``
+markers) is rewritten; the hand-written text outside the markers is kept.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DOCS = Path(__file__).resolve().parent
+ROOT = DOCS.parent
+if str(ROOT) not in sys.path:  # run from a checkout without installing the package
+    sys.path.insert(0, str(ROOT))
+
+from elbowsat.scenario import Scenario, load_scenario, versions  # noqa: E402
+
+BEGIN, END = "<!-- realism:begin -->", "<!-- realism:end -->"
+PAGE = DOCS / "realism.md"
+FIGURES = DOCS / "figures" / "realism"
+WORKERS = 2
+DPI = 90
+
+#: The binding scenario of each robot, shortened to this many seconds (the moves last 0.5–0.6 s).
+ROBOTS = {"planar_elbow": "planar_elbow_binding", "ur5": "ur5_binding", "panda": "panda_binding"}
+DURATION = 2.5
+#: Controllers; ``proposed/no-robust`` is ``proposed`` with k1 = 1e-9 and ζ̂(0) = 0, so ζ̂ ≈ 0.
+CONTROLLERS = (
+    "proposed",
+    "proposed/no-robust",
+    "sadegh-horowitz",
+    "slotine-li",
+    "computed-torque",
+    "pd-gravity",
+    "oracle",
+)
+NO_ROBUST = {"k1": 1e-9, "zeta_hat0": 0.0}
+
+#: Encoder models: 17-bit and 12-bit per turn, position noise, differenced velocity and its filter.
+ENCODER = {
+    "position_resolution": 2 * math.pi / 2**17,
+    "position_noise": 2e-5,
+    "velocity": "difference",
+    "velocity_cutoff": 200.0,
+}
+COARSE = {
+    "position_resolution": 2 * math.pi / 2**12,
+    "position_noise": 2e-4,
+    "velocity": "difference",
+    "velocity_cutoff": 50.0,
+}
+
+
+def friction(level: float) -> dict[str, Any]:
+    """Coulomb level ``level`` ū and viscous 0.2 ``level`` ū per rad/s, as ``[plant]`` keys (ū filled in later)."""
+    return {"friction_level": level}
+
+
+#: Conditions: name → (plant overrides, sensor table). ``friction_level`` is resolved against ū.
+CONDITIONS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
+    "ideal": ({}, {}),
+    "friction 5 %": (friction(0.05), {}),
+    "friction 10 %": (friction(0.10), {}),
+    "friction 20 %": (friction(0.20), {}),
+    "friction 10 %, MuJoCo": ({**friction(0.10), "engine": "mujoco"}, {}),
+    "17-bit encoder": ({}, ENCODER),
+    "12-bit encoder": ({}, COARSE),
+    "delay 1": ({"delay": 1}, {}),
+    "delay 2": ({"delay": 2}, {}),
+    "delay 3": ({"delay": 3}, {}),
+    "all (10 %, 17-bit, delay 1)": ({**friction(0.10), "delay": 1}, ENCODER),
+    "all, MuJoCo": ({**friction(0.10), "delay": 1, "engine": "mujoco"}, ENCODER),
+}
+
+
+def scenario_of(robot: str, condition: str, controller: str) -> Scenario:
+    """The scenario of one run."""
+    data = copy.deepcopy(load_scenario(ROBOTS[robot]).to_dict())
+    data["duration"] = DURATION
+    plant, sensor = copy.deepcopy(CONDITIONS[condition])
+    level = plant.pop("friction_level", 0.0)
+    if level:
+        given = data["plant"].get("torque_limit")
+        limit = np.asarray(given if given is not None else Scenario.from_dict(data).build().robot.torque_limit)
+        data["plant"]["coulomb_friction"] = (level * limit).tolist()
+        data["plant"]["viscous_friction"] = (0.2 * level * limit).tolist()
+    data["plant"].update(plant)
+    if sensor:
+        data["sensor"] = dict(sensor)
+    name = controller.split("/")[0]
+    data["controller"] = name
+    data["controller_options"] = dict(NO_ROBUST) if controller.endswith("no-robust") else {}
+    return Scenario.from_dict(data)
+
+
+def run_one(job: tuple[str, str, str]) -> dict[str, Any]:
+    """Simulate one (robot, condition, controller) and summarise it."""
+    robot, condition, controller = job
+    result = scenario_of(robot, condition, controller).run()
+    metrics = result.metrics()
+    s = result.series
+    v_norm = np.linalg.norm(s["v_cmd"], axis=1)
+    robust = s["zeta_hat"] * s["Phi"]  # ≥ the robust term's norm (Ψ0 = I, ‖z‖/(‖z‖+ε) ≤ 1)
+    meas_err = np.abs(s["q_meas"] - s["q"]).max() if s["q"].size else float("nan")
+    return {
+        "robot": robot,
+        "condition": condition,
+        "controller": controller,
+        "rms": metrics["rms_tracking_error"],
+        "final": metrics["final_tracking_error"],
+        "status": metrics["status"],
+        "saturated": float(np.max(metrics["saturated_fraction"])) if metrics["saturated_fraction"] else 0.0,
+        "robust_share": float(np.mean(robust) / max(float(np.mean(v_norm)), 1e-12)) if s["t"].size else 0.0,
+        "robust_max": float(np.max(robust)) if s["t"].size else 0.0,
+        "measure_error": float(meas_err),
+        "wall": float(result.meta["wall_time_s"]),
+        "rms_series": np.linalg.norm(s["p"], axis=1)[:: max(len(s["t"]) // 250, 1)].tolist(),
+    }
+
+
+def timing(repeats: int = 2000) -> dict[str, float]:
+    """Real-time factors of both engines on Panda and the plant step against one regressor call."""
+    import pinocchio as pin
+
+    out: dict[str, float] = {}
+    base = load_scenario("panda").to_dict()
+    base["duration"] = 1.0
+    for engine in ("pinocchio", "mujoco"):
+        data = copy.deepcopy(base)
+        data["plant"]["engine"] = engine
+        scenario = Scenario.from_dict(data)
+        setup = scenario.build()
+        result = scenario.run(setup=setup)
+        out[f"rtf_{engine}"] = float(result.meta["real_time_factor"])
+        plant = setup.plant
+        q, v, u = setup.trajectory.q0, np.zeros(plant.model.nv), np.zeros(plant.model.nv)
+        plant.step(q, v, u, scenario.dt)
+        tic = time.perf_counter()
+        for _ in range(repeats):
+            plant.step(q, v, u, scenario.dt)
+        out[f"step_{engine}_us"] = (time.perf_counter() - tic) / repeats * 1e6
+        model = setup.robot.model
+        reg = model.createData()
+        tic = time.perf_counter()
+        for _ in range(repeats):
+            pin.computeJointTorqueRegressor(model, reg, q, v, v)
+        out["regressor_us"] = (time.perf_counter() - tic) / repeats * 1e6
+    return out
+
+
+def figure(rows: list[dict[str, Any]]) -> list[str]:
+    """RMS tracking error per condition, one panel per robot; returns the figure's file names."""
+    from matplotlib.figure import Figure
+
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    conditions = list(CONDITIONS)
+    fig = Figure(figsize=(11, 9), dpi=DPI)
+    axes = fig.subplots(len(ROBOTS), 1, sharex=True)
+    for ax, robot in zip(axes, ROBOTS):
+        for controller in CONTROLLERS:
+            values = [
+                next(r["rms"] for r in rows if r["robot"] == robot and r["condition"] == c and r["controller"] == controller)
+                for c in conditions
+            ]
+            ax.semilogy(range(len(conditions)), values, marker="o", label=controller)
+        ax.set_title(robot)
+        ax.set_ylabel("RMS ‖p‖ [rad]")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=4)
+    axes[-1].set_xticks(range(len(conditions)), conditions, rotation=30, ha="right", fontsize=8)
+    fig.tight_layout()
+    name = "rms_by_condition.png"
+    fig.savefig(FIGURES / name)
+    return [name]
+
+
+def _cell(row: dict[str, Any]) -> str:
+    mark = {"settled": "", "not_settled": " ◦", "diverged": " ✗", "interrupted": " ?"}[row["status"]]
+    return f"{1e3 * row['rms']:.2f}{mark}"
+
+
+def tables(rows: list[dict[str, Any]]) -> list[str]:
+    """Markdown: one table per robot (RMS in mrad, status mark), then the derived findings."""
+    lines: list[str] = []
+    by = {(r["robot"], r["condition"], r["controller"]): r for r in rows}
+    for robot in ROBOTS:
+        lines += [
+            f"### {robot} ({ROBOTS[robot]}, {DURATION:g} s)",
+            "",
+            "RMS tracking error ‖p‖ in mrad over the run; ◦ not settled (final ‖p‖ > 0.01 rad), ✗ diverged.",
+            "",
+            "| condition | " + " | ".join(CONTROLLERS) + " |",
+            "|---|" + "---:|" * len(CONTROLLERS),
+        ]
+        for condition in CONDITIONS:
+            cells = [_cell(by[(robot, condition, c)]) for c in CONTROLLERS]
+            lines.append(f"| {condition} | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += ["### Findings, derived from the tables", ""]
+    real = [c for c in CONTROLLERS if c not in ("oracle", "proposed/no-robust")]
+    wins, total, lost = 0, 0, []
+    for robot in ROBOTS:
+        for condition in CONDITIONS:
+            best = min(real, key=lambda c: by[(robot, condition, c)]["rms"])
+            total += 1
+            if best == "proposed":
+                wins += 1
+            else:
+                ratio = by[(robot, condition, "proposed")]["rms"] / by[(robot, condition, best)]["rms"]
+                lost.append(f"{robot} / {condition}: `{best}` ({ratio:.2f}× lower RMS than `proposed`)")
+    lines.append(
+        f"- `proposed` has the lowest RMS among the non-reference controllers in {wins} of {total}"
+        " (robot, condition) cells."
+    )
+    if lost:
+        lines.append("- Where a baseline wins: " + "; ".join(lost) + ".")
+    for controller in CONTROLLERS:
+        bad = [
+            f"{r['robot']} / {r['condition']} ({r['status']})"
+            for r in rows
+            if r["controller"] == controller and r["status"] != "settled"
+        ]
+        if bad:
+            lines.append(f"- `{controller}` does not settle in: " + "; ".join(bad) + ".")
+    for robot in ROBOTS:
+        ideal = by[(robot, "ideal", "proposed")]["rms"]
+        worst = max(CONDITIONS, key=lambda c: by[(robot, c, "proposed")]["rms"])
+        lines.append(
+            f"- {robot}: `proposed` degrades most under *{worst}*:"
+            f" RMS {1e3 * by[(robot, worst, 'proposed')]['rms']:.2f} mrad against {1e3 * ideal:.2f} ideal."
+        )
+    diffs = [
+        (abs(by[(r, c, "proposed")]["rms"] / by[(r, c, "proposed/no-robust")]["rms"] - 1), r, c)
+        for r in ROBOTS
+        for c in CONDITIONS
+    ]
+    largest = max(diffs)
+    shares = [by[(r, c, "proposed")]["robust_share"] for r in ROBOTS for c in CONDITIONS]
+    lines.append(
+        f"- The robust term of (26)/(28): removing it changes `proposed`'s RMS by at most"
+        f" {100 * largest[0]:.2f} % (at {largest[1]} / {largest[2]}); the mean of ζ̂Φ, an upper bound of"
+        f" the term's norm, is at most {100 * max(shares):.3f} % of the mean ‖v‖."
+    )
+    engines = []
+    for robot in ROBOTS:
+        for a, b in (("friction 10 %", "friction 10 %, MuJoCo"), ("all (10 %, 17-bit, delay 1)", "all, MuJoCo")):
+            ra, rb = by[(robot, a, "proposed")]["rms"], by[(robot, b, "proposed")]["rms"]
+            engines.append(f"{robot} {a}: {100 * (rb / ra - 1):+.1f} %")
+    lines.append("- MuJoCo against Pinocchio with friction on (`proposed`'s RMS): " + "; ".join(engines) + ".")
+    enc = max(r["measure_error"] for r in rows if r["condition"] == "12-bit encoder")
+    lines.append(f"- Largest |q̃ − q| seen by a controller under the 12-bit encoder: {1e3 * enc:.2f} mrad.")
+    lines.append("")
+    return lines
+
+
+def main() -> None:
+    """Measure the timing, run the grid, write the page and the figure."""
+    tic = time.perf_counter()
+    perf = timing()
+    jobs = [(r, c, k) for r in ROBOTS for c in CONDITIONS for k in CONTROLLERS]
+    with ProcessPoolExecutor(WORKERS) as pool:
+        rows = list(pool.map(run_one, jobs, chunksize=4))
+    names = figure(rows)
+    elapsed = time.perf_counter() - tic
+    lines = [
+        BEGIN,
+        "",
+        f"Generated by `python docs/make_realism.py` in {elapsed:.0f} s ({len(jobs)} runs, {WORKERS} workers);"
+        f" versions {versions()}.",
+        "",
+        *tables(rows),
+        "### Figure",
+        "",
+        *[f"![RMS tracking error per condition](figures/realism/{n})" for n in names],
+        "",
+        "### Timing (Panda, `panda.toml`, `proposed`, 1 s, measured in the same process)",
+        "",
+        "| quantity | Pinocchio | MuJoCo |",
+        "|---|---:|---:|",
+        f"| real-time factor of the closed loop | {perf['rtf_pinocchio']:.2f} | {perf['rtf_mujoco']:.2f} |",
+        f"| plant step [µs] | {perf['step_pinocchio_us']:.1f} | {perf['step_mujoco_us']:.1f} |",
+        f"| plant step / one `computeJointTorqueRegressor` ({perf['regressor_us']:.1f} µs) |"
+        f" {perf['step_pinocchio_us'] / perf['regressor_us']:.2f}× | {perf['step_mujoco_us'] / perf['regressor_us']:.2f}× |",
+        "",
+        END,
+    ]
+    text = PAGE.read_text(encoding="utf-8") if PAGE.is_file() else f"# Realism study\n\n{BEGIN}\n{END}\n"
+    head, _, rest = text.partition(BEGIN)
+    _, _, tail = rest.partition(END)
+    PAGE.write_text(head + "\n".join(lines) + tail, encoding="utf-8")
+    print(f"wrote {PAGE} in {elapsed:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
