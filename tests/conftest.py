@@ -167,3 +167,29 @@ def continuous_elbow_urdf(tmp_path: Path) -> Path:
     path = tmp_path / "continuous_elbow.urdf"
     path.write_text(CONTINUOUS_ELBOW_URDF)
     return path
+
+
+#: Inertia about its axis of the one-joint rotor of :func:`rotor`, kg·m².
+ROTOR_INERTIA = 0.05
+
+ROTOR_URDF = f"""<?xml version="1.0"?>
+<robot name="rotor">
+  <link name="base"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="spin" type="revolute">
+    <parent link="base"/><child link="disc"/><axis xyz="0 0 1"/>
+    <limit lower="-100" upper="100" effort="10" velocity="100"/>
+  </joint>
+  <link name="disc">
+    <inertial><origin xyz="0 0 0"/><mass value="2"/>
+      <inertia ixx="0.03" iyy="0.03" izz="{ROTOR_INERTIA}" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+</robot>
+"""
+
+
+@pytest.fixture(scope="session")
+def rotor(tmp_path_factory: pytest.TempPathFactory) -> elbowsat.Robot:
+    """One revolute joint about the vertical axis (gravity does no work): (I + J_a) q̈ = τ − τ_f."""
+    path = tmp_path_factory.mktemp("rotor") / "rotor.urdf"
+    path.write_text(ROTOR_URDF)
+    return elbowsat.load_robot(str(path))
