@@ -175,12 +175,10 @@ def figure(rows: list[dict[str, Any]]) -> list[str]:
     conditions = list(CONDITIONS)
     fig = Figure(figsize=(11, 9), dpi=DPI)
     axes = fig.subplots(len(ROBOTS), 1, sharex=True)
-    for ax, robot in zip(axes, ROBOTS):
+    for ax, robot in zip(axes, ROBOTS, strict=True):
         for controller in CONTROLLERS:
-            values = [
-                next(r["rms"] for r in rows if r["robot"] == robot and r["condition"] == c and r["controller"] == controller)
-                for c in conditions
-            ]
+            by = {(r["condition"], r["controller"]): r["rms"] for r in rows if r["robot"] == robot}
+            values = [by[(c, controller)] for c in conditions]
             ax.semilogy(range(len(conditions)), values, marker="o", label=controller)
         ax.set_title(robot)
         ax.set_ylabel("RMS ‖p‖ [rad]")
@@ -299,7 +297,8 @@ def main() -> None:
         f"| real-time factor of the closed loop | {perf['rtf_pinocchio']:.2f} | {perf['rtf_mujoco']:.2f} |",
         f"| plant step [µs] | {perf['step_pinocchio_us']:.1f} | {perf['step_mujoco_us']:.1f} |",
         f"| plant step / one `computeJointTorqueRegressor` ({perf['regressor_us']:.1f} µs) |"
-        f" {perf['step_pinocchio_us'] / perf['regressor_us']:.2f}× | {perf['step_mujoco_us'] / perf['regressor_us']:.2f}× |",
+        f" {perf['step_pinocchio_us'] / perf['regressor_us']:.2f}× |"
+        f" {perf['step_mujoco_us'] / perf['regressor_us']:.2f}× |",
         "",
         END,
     ]

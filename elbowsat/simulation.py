@@ -36,13 +36,16 @@ def simulate(
 ) -> SimulationResult:
     """Run the closed loop for ``duration`` seconds.
 
-    At each sample t_k = k dt the controller reads the plant's sensor (q̃, q̃̇) and the reference,
-    returns u, and the plant integrates (1) over [t_k, t_k + dt] with the torque that reaches it
-    then (u of t_{k−d} for a delay of d periods, zero before the first arrives) held. The log holds
-    the true state and what the controller saw; the tracking error p is the true one.
-    The run starts at rest at ``q0`` (default: the trajectory's start). It stops early, marked diverged, on a non-finite or
+    At each sample t_k = k dt the controller reads (q, q̇) and the reference, returns u, and the
+    plant integrates (1) over [t_k, t_k + dt] with u held. The run starts at rest at ``q0``
+    (default: the trajectory's start). It stops early, marked diverged, on a non-finite or
     runaway state (‖q̇‖∞ > :data:`RUNAWAY_VELOCITY`) or when the controller's own state becomes
     non-finite; what was recorded up to then is kept.
+
+    The controller reads (q, q̇) through the plant's sensor, (q̃, q̃̇) = ``plant.sensor.measure(q, q̇)``,
+    and its u reaches the plant through a delay line of ``plant.delay`` periods (zero torque before
+    the first command arrives). The log holds the true state and what the controller saw
+    (``q_meas``, ``v_meas``); the tracking error p is the true one.
 
     Args:
         controller: The controller; it is reset first.

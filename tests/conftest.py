@@ -174,7 +174,9 @@ ROTOR_INERTIA = 0.05
 
 ROTOR_URDF = f"""<?xml version="1.0"?>
 <robot name="rotor">
-  <link name="base"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="base">
+    <inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
   <joint name="spin" type="revolute">
     <parent link="base"/><child link="disc"/><axis xyz="0 0 1"/>
     <limit lower="-100" upper="100" effort="10" velocity="100"/>

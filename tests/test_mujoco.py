@@ -18,14 +18,14 @@ import pytest
 
 pytest.importorskip("mujoco")  # the [test] extra installs it; without it this file cannot run
 
-import mujoco  # noqa: E402
+import mujoco
+from conftest import ROTOR_INERTIA
 
-import elbowsat  # noqa: E402
-from conftest import ROTOR_INERTIA  # noqa: E402
-from elbowsat.exceptions import RobotError  # noqa: E402
-from elbowsat.plants import MujocoPlant, PinocchioPlant  # noqa: E402
-from elbowsat.plants.mujoco import MissingExtraError, import_mujoco  # noqa: E402
-from elbowsat.scenario import Scenario, load_scenario  # noqa: E402
+import elbowsat
+from elbowsat.exceptions import RobotError
+from elbowsat.plants import MujocoPlant, PinocchioPlant
+from elbowsat.plants.mujoco import MissingExtraError, import_mujoco
+from elbowsat.scenario import Scenario, load_scenario
 
 #: Shortened durations of the shipped default scenarios, in s (each default move lasts 2 s).
 DURATIONS = {"planar_elbow": 1.5, "ur5": 1.0, "panda": 1.0}

@@ -12,13 +12,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import ROTOR_INERTIA
 from scipy.integrate import solve_ivp
 
 import elbowsat
-from conftest import ROTOR_INERTIA
 from elbowsat.exceptions import InvalidGainError, ScenarioError
 from elbowsat.plants import ENGINES, PinocchioPlant, Plant
 from elbowsat.scenario import Scenario, load_scenario
+
 
 def _coast(plant: Plant, v0: float, duration: float, dt: float = 0.001) -> np.ndarray:
     """Velocity samples of the rotor coasting from q̇ = v0 with no torque."""

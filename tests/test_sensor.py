@@ -26,7 +26,7 @@ def test_quantisation_rounds_to_the_resolution(elbow, rng):
     sensor.reset(DT)
     for _ in range(50):
         q = rng.uniform(-3, 3, 2)
-        q_m, v_m = sensor.measure(q, np.zeros(2))
+        q_m, _ = sensor.measure(q, np.zeros(2))
         np.testing.assert_allclose(q_m, rho * np.round(q / rho), atol=1e-15)
         assert np.all(np.abs(q_m - q) <= rho / 2 + 1e-15)
 

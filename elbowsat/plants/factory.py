@@ -56,9 +56,7 @@ def check_realism(plant: Mapping[str, Any], sensor: Mapping[str, Any], dt: float
         raise ScenarioError(str(exc)) from exc
 
 
-def build_plant(
-    robot: Robot, plant: Mapping[str, Any], sensor: Mapping[str, Any], *, seed: int, dt: float
-) -> Plant:
+def build_plant(robot: Robot, plant: Mapping[str, Any], sensor: Mapping[str, Any], *, seed: int, dt: float) -> Plant:
     """The plant of a scenario: ``[plant]`` keys (engine included) and the ``[sensor]`` table.
 
     The disturbance draws come from ``np.random.default_rng(seed)``, as they always have; the

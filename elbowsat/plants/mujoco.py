@@ -46,9 +46,7 @@ def import_mujoco() -> Any:
     try:
         import mujoco
     except ImportError as exc:
-        raise MissingExtraError(
-            "engine = 'mujoco' needs MuJoCo: pip install 'elbowsat[mujoco]'"
-        ) from exc
+        raise MissingExtraError("engine = 'mujoco' needs MuJoCo: pip install 'elbowsat[mujoco]'") from exc
     return mujoco
 
 
