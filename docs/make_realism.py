@@ -6,10 +6,10 @@ be installed, ``pip install 'elbowsat[mujoco]'``):
     python docs/make_realism.py
 
 Every controller (and ``proposed`` without its robust term, an ablation) runs on the binding
-scenarios of the elbow, UR5 and Panda, shortened to :data:`DURATION` s, under one unmodelled effect
+scenarios of the elbow, UR5 and Panda, shortened to :data:`DURATIONS`, under one unmodelled effect
 at a time — friction, sensing, delay — then all of them together on both engines. Two worker
-processes; about 5 minutes on 2 free cores. Every run uses the scenario's fixed seed, so the tables
-are reproducible to the last digit (the timing section is not).
+processes; about 6 minutes on 2 free cores (twice that on a busy machine). Every run uses the
+scenario's fixed seed, so the tables are reproducible to the last digit (the timing section is not).
 
 The generated part of ``docs/realism.md`` (between the ``realism:begin`` and ``realism:end``
 markers) is rewritten; the hand-written text outside the markers is kept.
@@ -40,9 +40,9 @@ FIGURES = DOCS / "figures" / "realism"
 WORKERS = 2
 DPI = 90
 
-#: The binding scenario of each robot, shortened to this many seconds (the moves last 0.5–0.6 s).
+#: The binding scenario of each robot, shortened to :data:`DURATIONS` (the moves last 0.5–0.6 s).
 ROBOTS = {"planar_elbow": "planar_elbow_binding", "ur5": "ur5_binding", "panda": "panda_binding"}
-DURATION = 2.5
+DURATIONS = {"planar_elbow": 5.0, "ur5": 3.0, "panda": 3.0}
 #: Controllers; ``proposed/no-robust`` is ``proposed`` with k1 = 1e-9 and ζ̂(0) = 0, so ζ̂ ≈ 0.
 CONTROLLERS = (
     "proposed",
@@ -95,7 +95,7 @@ CONDITIONS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
 def scenario_of(robot: str, condition: str, controller: str) -> Scenario:
     """The scenario of one run."""
     data = copy.deepcopy(load_scenario(ROBOTS[robot]).to_dict())
-    data["duration"] = DURATION
+    data["duration"] = DURATIONS[robot]
     plant, sensor = copy.deepcopy(CONDITIONS[condition])
     level = plant.pop("friction_level", 0.0)
     if level:
@@ -137,13 +137,18 @@ def run_one(job: tuple[str, str, str]) -> dict[str, Any]:
     }
 
 
-def timing(repeats: int = 2000) -> dict[str, float]:
-    """Real-time factors of both engines on Panda and the plant step against one regressor call."""
+def timing(repeats: int = 1000, blocks: int = 7) -> dict[str, float]:
+    """Real-time factors of both engines on Panda, and the plant step against one regressor call.
+
+    The step and the regressor are timed in interleaved blocks of ``repeats`` calls, and the
+    fastest block of each is kept (the machine is shared: the minimum is the least disturbed).
+    """
     import pinocchio as pin
 
     out: dict[str, float] = {}
     base = load_scenario("panda").to_dict()
     base["duration"] = 1.0
+    plants = {}
     for engine in ("pinocchio", "mujoco"):
         data = copy.deepcopy(base)
         data["plant"]["engine"] = engine
@@ -151,19 +156,25 @@ def timing(repeats: int = 2000) -> dict[str, float]:
         setup = scenario.build()
         result = scenario.run(setup=setup)
         out[f"rtf_{engine}"] = float(result.meta["real_time_factor"])
-        plant = setup.plant
-        q, v, u = setup.trajectory.q0, np.zeros(plant.model.nv), np.zeros(plant.model.nv)
-        plant.step(q, v, u, scenario.dt)
+        plants[engine] = setup.plant
+    model = setup.robot.model
+    reg = model.createData()
+    q, v = setup.trajectory.q0, np.zeros(model.nv)
+
+    def best(call: Any) -> float:
         tic = time.perf_counter()
         for _ in range(repeats):
-            plant.step(q, v, u, scenario.dt)
-        out[f"step_{engine}_us"] = (time.perf_counter() - tic) / repeats * 1e6
-        model = setup.robot.model
-        reg = model.createData()
-        tic = time.perf_counter()
-        for _ in range(repeats):
-            pin.computeJointTorqueRegressor(model, reg, q, v, v)
-        out["regressor_us"] = (time.perf_counter() - tic) / repeats * 1e6
+            call()
+        return (time.perf_counter() - tic) / repeats * 1e6
+
+    times: dict[str, list[float]] = {"pinocchio": [], "mujoco": [], "regressor": []}
+    for _ in range(blocks):
+        for engine, plant in plants.items():
+            times[engine].append(best(lambda plant=plant: plant.step(q, v, v, 0.001)))
+        times["regressor"].append(best(lambda: pin.computeJointTorqueRegressor(model, reg, q, v, v)))
+    out["step_pinocchio_us"] = min(times["pinocchio"])
+    out["step_mujoco_us"] = min(times["mujoco"])
+    out["regressor_us"] = min(times["regressor"])
     return out
 
 
@@ -193,7 +204,7 @@ def figure(rows: list[dict[str, Any]]) -> list[str]:
 
 def _cell(row: dict[str, Any]) -> str:
     mark = {"settled": "", "not_settled": " ◦", "diverged": " ✗", "interrupted": " ?"}[row["status"]]
-    return f"{1e3 * row['rms']:.2f}{mark}"
+    return f"{1e3 * row['rms']:.1f} / {1e3 * row['final']:.1f}{mark}"
 
 
 def tables(rows: list[dict[str, Any]]) -> list[str]:
@@ -202,9 +213,9 @@ def tables(rows: list[dict[str, Any]]) -> list[str]:
     by = {(r["robot"], r["condition"], r["controller"]): r for r in rows}
     for robot in ROBOTS:
         lines += [
-            f"### {robot} ({ROBOTS[robot]}, {DURATION:g} s)",
+            f"### {robot} ({ROBOTS[robot]}, {DURATIONS[robot]:g} s)",
             "",
-            "RMS tracking error ‖p‖ in mrad over the run; ◦ not settled (final ‖p‖ > 0.01 rad), ✗ diverged.",
+            "RMS / final tracking error ‖p‖ in mrad; ◦ not settled (final ‖p‖ > 10 mrad), ✗ diverged.",
             "",
             "| condition | " + " | ".join(CONTROLLERS) + " |",
             "|---|" + "---:|" * len(CONTROLLERS),
@@ -232,19 +243,18 @@ def tables(rows: list[dict[str, Any]]) -> list[str]:
     if lost:
         lines.append("- Where a baseline wins: " + "; ".join(lost) + ".")
     for controller in CONTROLLERS:
-        bad = [
-            f"{r['robot']} / {r['condition']} ({r['status']})"
-            for r in rows
-            if r["controller"] == controller and r["status"] != "settled"
-        ]
-        if bad:
-            lines.append(f"- `{controller}` does not settle in: " + "; ".join(bad) + ".")
+        mine = [r for r in rows if r["controller"] == controller]
+        diverged = [f"{r['robot']} / {r['condition']}" for r in mine if r["status"] == "diverged"]
+        settled = sum(r["status"] == "settled" for r in mine)
+        text = f"- `{controller}` settles in {settled} of {len(mine)} runs"
+        text += "; diverges in " + "; ".join(diverged) + "." if diverged else "; never diverges."
+        lines.append(text)
     for robot in ROBOTS:
         ideal = by[(robot, "ideal", "proposed")]["rms"]
         worst = max(CONDITIONS, key=lambda c: by[(robot, c, "proposed")]["rms"])
         lines.append(
             f"- {robot}: `proposed` degrades most under *{worst}*:"
-            f" RMS {1e3 * by[(robot, worst, 'proposed')]['rms']:.2f} mrad against {1e3 * ideal:.2f} ideal."
+            f" RMS {1e3 * by[(robot, worst, 'proposed')]['rms']:.1f} mrad against {1e3 * ideal:.1f} ideal."
         )
     diffs = [
         (abs(by[(r, c, "proposed")]["rms"] / by[(r, c, "proposed/no-robust")]["rms"] - 1), r, c)
