@@ -45,3 +45,7 @@ class TrajectoryError(ElbowsatError, ValueError):
 
 class ReplayError(ElbowsatError, ValueError):
     """A replay cannot be made: the input is not a run or a comparison, or its robot cannot be loaded."""
+
+
+class MissingExtraError(ElbowsatError, ImportError):
+    """An optional extra that a feature needs is not installed; the message names ``pip install 'elbowsat[EXTRA]'``."""

@@ -180,3 +180,17 @@ def test_a_mujoco_run_has_the_same_folder_figures_and_replay(tmp_path: Path, mon
     assert result.meta["plant"]["engine"] == "mujoco" and "q_meas" in result.series
     page = elbowsat.replay(run, html=tmp_path / "replay.html")
     assert page.is_file() and page.stat().st_size > 1000
+
+
+def test_the_shipped_realistic_example_runs_on_both_engines():
+    """examples/realistic_panda*.toml: the same scenario but for the engine; `proposed` does not diverge."""
+    root = Path(__file__).resolve().parents[1] / "examples"
+    scenarios = {e: load_scenario(root / f"realistic_panda{e}.toml") for e in ("", "_mujoco")}
+    a, b = scenarios[""].to_dict(), scenarios["_mujoco"].to_dict()
+    assert a["plant"].pop("engine") == "pinocchio" and b["plant"].pop("engine") == "mujoco"
+    assert a == b
+    for scenario in scenarios.values():
+        data = scenario.to_dict()
+        data["duration"] = 0.3  # the start of the move, to keep the test bounded
+        result = Scenario.from_dict(data).run()
+        assert not result.diverged and result.meta["plant"]["delay"] == 1

@@ -33,14 +33,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from elbowsat.exceptions import ElbowsatError, RobotError
+from elbowsat.exceptions import MissingExtraError, RobotError
 from elbowsat.plants.base import Plant
 
 __all__ = ["MissingExtraError", "MujocoPlant", "import_mujoco", "mujoco_spec"]
-
-
-class MissingExtraError(ElbowsatError, ImportError):
-    """An optional extra that a feature needs is not installed."""
 
 
 def import_mujoco() -> Any:
