@@ -128,7 +128,13 @@ class MujocoPlant(Plant):
             body.mass, body.ipos, body.inertia = self.payload, np.zeros(3), np.zeros(3)  # a point mass
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
         flags = mujoco.mjtDisableBit
-        unused = ("mjDSBL_CONTACT", "mjDSBL_EQUALITY", "mjDSBL_LIMIT", "mjDSBL_ACTUATION", "mjDSBL_SENSOR")
+        unused: tuple[str, ...] = (
+            "mjDSBL_CONTACT",
+            "mjDSBL_EQUALITY",
+            "mjDSBL_LIMIT",
+            "mjDSBL_ACTUATION",
+            "mjDSBL_SENSOR",
+        )
         if not np.any(self.coulomb_friction > 0):  # frictionloss is the only constraint left
             unused += ("mjDSBL_CONSTRAINT",)
         for name in unused:
