@@ -194,3 +194,37 @@ def test_the_shipped_realistic_example_runs_on_both_engines():
         data["duration"] = 0.3  # the start of the move, to keep the test bounded
         result = Scenario.from_dict(data).run()
         assert not result.diverged and result.meta["plant"]["delay"] == 1
+
+
+PRISMATIC_URDF = """<?xml version="1.0"?>
+<robot name="slider">
+  <link name="base"/>
+  <joint name="turn" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="20" velocity="5"/></joint>
+  <link name="arm"><inertial><origin xyz="0.2 0 0"/><mass value="1.5"/>
+    <inertia ixx="0.01" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="bracket" type="fixed"><parent link="arm"/><child link="rail"/>
+    <origin xyz="0.4 0 0" rpy="0 0.3 0"/></joint>
+  <link name="rail"><inertial><origin xyz="0 0 0.05"/><mass value="0.4"/>
+    <inertia ixx="0.002" iyy="0.002" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="slide" type="prismatic"><parent link="rail"/><child link="carriage"/><axis xyz="1 0 0"/>
+    <limit lower="-0.2" upper="0.2" effort="30" velocity="1"/></joint>
+  <link name="carriage"><inertial><origin xyz="0.02 0 0"/><mass value="0.8"/>
+    <inertia ixx="0.001" iyy="0.002" izz="0.002" ixy="0" ixz="0" iyz="0"/></inertial></link>
+</robot>
+"""
+
+
+def test_prismatic_and_mid_chain_fixed_joints(tmp_path: Path):
+    """A revolute joint, a fixed joint mid-chain, a prismatic joint: the engines agree, friction on."""
+    path = tmp_path / "slider.urdf"
+    path.write_text(PRISMATIC_URDF)
+    robot = elbowsat.load_robot(str(path))
+    options = {"payload": 0.2, "viscous_friction": [0.05, 1.0], "armature": [0.01, 0.1]}
+    mj, pn = MujocoPlant(robot, **options), PinocchioPlant(robot, **options)
+    q, v = np.array([0.3, 0.05]), np.array([0.2, -0.1])
+    for _ in range(300):
+        a, b = pn.step(q, v, np.array([1.0, -2.0]), 0.001), mj.step(q, v, np.array([1.0, -2.0]), 0.001)
+        np.testing.assert_allclose(b.q, a.q, atol=1e-10)
+        np.testing.assert_allclose(b.v, a.v, atol=1e-9)
+        q, v = a.q, a.v
