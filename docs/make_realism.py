@@ -12,7 +12,9 @@ processes; about 6 minutes on 2 free cores (twice that on a busy machine). Every
 scenario's fixed seed, so the tables are reproducible to the last digit (the timing section is not).
 
 The generated part of ``docs/realism.md`` (between the ``realism:begin`` and ``realism:end``
-markers) is rewritten; the hand-written text outside the markers is kept.
+markers) is rewritten; the hand-written text outside the markers is kept. The timing is the only
+part that is not reproducible; ``python docs/make_realism.py --timing`` re-measures it alone
+(a minute) and rewrites its section.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ if str(ROOT) not in sys.path:  # run from a checkout without installing the pack
 from elbowsat.scenario import Scenario, load_scenario, versions  # noqa: E402
 
 BEGIN, END = "<!-- realism:begin -->", "<!-- realism:end -->"
+TIMING_BEGIN, TIMING_END = "<!-- timing:begin -->", "<!-- timing:end -->"
 PAGE = DOCS / "realism.md"
 FIGURES = DOCS / "figures" / "realism"
 WORKERS = 2
@@ -137,45 +140,84 @@ def run_one(job: tuple[str, str, str]) -> dict[str, Any]:
     }
 
 
-def timing(repeats: int = 1000, blocks: int = 7) -> dict[str, float]:
+def timing(repeats: int = 1000, blocks: int = 9, runs: int = 3) -> dict[str, float]:
     """Real-time factors of both engines on Panda, and the plant step against one regressor call.
 
-    The step and the regressor are timed in interleaved blocks of ``repeats`` calls, and the
-    fastest block of each is kept (the machine is shared: the minimum is the least disturbed).
+    The closed loops run ``runs`` times each, alternating engines, and the best real-time factor of
+    each is kept. The plant steps, MuJoCo's bare ``mj_step`` and ``mj_forward`` and the regressor
+    are timed in interleaved blocks of ``repeats`` calls, and the fastest block of each is kept (the
+    machine is shared: the minimum is the least disturbed).
     """
+    import mujoco
     import pinocchio as pin
 
-    out: dict[str, float] = {}
     base = load_scenario("panda").to_dict()
     base["duration"] = 1.0
-    plants = {}
+    setups, rtf = {}, {}
     for engine in ("pinocchio", "mujoco"):
         data = copy.deepcopy(base)
         data["plant"]["engine"] = engine
         scenario = Scenario.from_dict(data)
-        setup = scenario.build()
-        result = scenario.run(setup=setup)
-        out[f"rtf_{engine}"] = float(result.meta["real_time_factor"])
-        plants[engine] = setup.plant
+        setups[engine] = (scenario, scenario.build())
+        rtf[engine] = 0.0
+    for _ in range(runs):
+        for engine, (scenario, setup) in setups.items():
+            result = scenario.run(setup=setup)
+            rtf[engine] = max(rtf[engine], float(result.meta["real_time_factor"]))
+    setup = setups["mujoco"][1]
     model = setup.robot.model
     reg = model.createData()
     q, v = setup.trajectory.q0, np.zeros(model.nv)
+    mj = setup.plant
+    m, d = mj.mj_model, mj.mj_data  # type: ignore[attr-defined]
+    m.opt.timestep = 0.001
 
-    def best(call: Any) -> float:
-        tic = time.perf_counter()
-        for _ in range(repeats):
-            call()
-        return (time.perf_counter() - tic) / repeats * 1e6
+    def bare(function: Any) -> Any:
+        def call() -> None:
+            d.qpos[:], d.qvel[:] = q, v
+            function(m, d)
 
-    times: dict[str, list[float]] = {"pinocchio": [], "mujoco": [], "regressor": []}
+        return call
+
+    calls = {
+        "pinocchio": lambda: setups["pinocchio"][1].plant.step(q, v, v, 0.001),
+        "mujoco": lambda: mj.step(q, v, v, 0.001),
+        "mj_step": bare(mujoco.mj_step),
+        "mj_forward": bare(mujoco.mj_forward),
+        "regressor": lambda: pin.computeJointTorqueRegressor(model, reg, q, v, v),
+    }
+    times: dict[str, list[float]] = {name: [] for name in calls}
     for _ in range(blocks):
-        for engine, plant in plants.items():
-            times[engine].append(best(lambda plant=plant: plant.step(q, v, v, 0.001)))
-        times["regressor"].append(best(lambda: pin.computeJointTorqueRegressor(model, reg, q, v, v)))
-    out["step_pinocchio_us"] = min(times["pinocchio"])
-    out["step_mujoco_us"] = min(times["mujoco"])
-    out["regressor_us"] = min(times["regressor"])
+        for name, call in calls.items():
+            tic = time.perf_counter()
+            for _ in range(repeats):
+                call()
+            times[name].append((time.perf_counter() - tic) / repeats * 1e6)
+    out = {f"rtf_{engine}": value for engine, value in rtf.items()}
+    out.update({f"{name}_us": min(values) for name, values in times.items()})
     return out
+
+
+def timing_lines(perf: dict[str, float]) -> list[str]:
+    """The timing section of the page, between its own markers."""
+    r = perf["regressor_us"]
+    return [
+        TIMING_BEGIN,
+        "### Timing (Panda, `panda.toml`, `proposed`, 1 s, measured in the same process)",
+        "",
+        f"Best of 3 closed loops per engine; fastest of 9 blocks of 1000 calls for the rest. One"
+        f" `pinocchio.computeJointTorqueRegressor` call took {r:.1f} µs. Regenerate this section"
+        " alone with `python docs/make_realism.py --timing`.",
+        "",
+        "| quantity | Pinocchio | MuJoCo |",
+        "|---|---:|---:|",
+        f"| real-time factor of the closed loop | {perf['rtf_pinocchio']:.2f} | {perf['rtf_mujoco']:.2f} |",
+        f"| plant step [µs] | {perf['pinocchio_us']:.1f} | {perf['mujoco_us']:.1f} |",
+        f"| plant step / one regressor call | {perf['pinocchio_us'] / r:.2f}× | {perf['mujoco_us'] / r:.2f}× |",
+        f"| bare `mj_step` (RK4) / one regressor call | – | {perf['mj_step_us'] / r:.2f}× |",
+        f"| one `mj_forward` / one regressor call | – | {perf['mj_forward_us'] / r:.2f}× |",
+        TIMING_END,
+    ]
 
 
 def figure(rows: list[dict[str, Any]]) -> list[str]:
@@ -281,9 +323,16 @@ def tables(rows: list[dict[str, Any]]) -> list[str]:
 
 
 def main() -> None:
-    """Measure the timing, run the grid, write the page and the figure."""
+    """Measure the timing, run the grid, write the page and the figure (``--timing``: the timing only)."""
     tic = time.perf_counter()
     perf = timing()
+    if "--timing" in sys.argv[1:]:
+        text = PAGE.read_text(encoding="utf-8")
+        head, _, rest = text.partition(TIMING_BEGIN)
+        _, _, tail = rest.partition(TIMING_END)
+        PAGE.write_text(head + "\n".join(timing_lines(perf)) + tail, encoding="utf-8")
+        print(f"wrote the timing of {PAGE} in {time.perf_counter() - tic:.0f} s")
+        return
     jobs = [(r, c, k) for r in ROBOTS for c in CONDITIONS for k in CONTROLLERS]
     with ProcessPoolExecutor(WORKERS) as pool:
         rows = list(pool.map(run_one, jobs, chunksize=4))
@@ -300,15 +349,7 @@ def main() -> None:
         "",
         *[f"![RMS tracking error per condition](figures/realism/{n})" for n in names],
         "",
-        "### Timing (Panda, `panda.toml`, `proposed`, 1 s, measured in the same process)",
-        "",
-        "| quantity | Pinocchio | MuJoCo |",
-        "|---|---:|---:|",
-        f"| real-time factor of the closed loop | {perf['rtf_pinocchio']:.2f} | {perf['rtf_mujoco']:.2f} |",
-        f"| plant step [µs] | {perf['step_pinocchio_us']:.1f} | {perf['step_mujoco_us']:.1f} |",
-        f"| plant step / one `computeJointTorqueRegressor` ({perf['regressor_us']:.1f} µs) |"
-        f" {perf['step_pinocchio_us'] / perf['regressor_us']:.2f}× |"
-        f" {perf['step_mujoco_us'] / perf['regressor_us']:.2f}× |",
+        *timing_lines(perf),
         "",
         END,
     ]
