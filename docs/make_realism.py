@@ -8,7 +8,7 @@ be installed, ``pip install 'elbowsat[mujoco]'``):
 Every controller (and ``proposed`` without its robust term, an ablation) runs on the binding
 scenarios of the elbow, UR5 and Panda, shortened to :data:`DURATIONS`, under one unmodelled effect
 at a time — friction, sensing, delay — then all of them together on both engines. Two worker
-processes; about 6 minutes on 2 free cores (twice that on a busy machine). Every run uses the
+processes; 11 to 19 minutes measured on a shared 2-core machine (load 10 to 20). Every run uses the
 scenario's fixed seed, so the tables are reproducible to the last digit (the timing section is not).
 
 The generated part of ``docs/realism.md`` (between the ``realism:begin`` and ``realism:end``
