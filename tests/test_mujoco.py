@@ -228,3 +228,11 @@ def test_prismatic_and_mid_chain_fixed_joints(tmp_path: Path):
         np.testing.assert_allclose(b.q, a.q, atol=1e-10)
         np.testing.assert_allclose(b.v, a.v, atol=1e-9)
         q, v = a.q, a.v
+
+
+def test_a_non_finite_state_is_not_reset_by_mujoco(robots, tmp_path: Path, monkeypatch):
+    """MuJoCo's auto-reset is off: a NaN reaches the simulator, which marks the run diverged."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT in the working directory
+    plant = MujocoPlant(robots["planar_elbow"])
+    step = plant.step(np.zeros(2), np.array([np.nan, 0.0]), np.zeros(2), 0.001)
+    assert not np.isfinite(step.v).all()

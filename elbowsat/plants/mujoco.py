@@ -9,6 +9,8 @@ How the URDF is read (so that MuJoCo's model is the one Pinocchio reads, to roun
   inertia added exactly (as Pinocchio's model does with fixed joints), which saves MuJoCo a
   quarter of its step on Panda; the mass matrices agree to 1e-12 (``tests/test_mujoco.py``);
 - joint limits are not constraints (``limited = false``): the Pinocchio plant has none either;
+- MuJoCo's auto-reset is off, so that a non-finite state reaches the simulator's divergence check
+  instead of being silently reset to the home configuration;
 - the joints the robot locks become ``fixed`` joints (at their neutral value 0, where Pinocchio's
   reduced model locks them);
 - the unknown payload is a body of its own, a point mass at the tip frame (welded to the link);
@@ -137,6 +139,8 @@ class MujocoPlant(Plant):
         )
         if not np.any(self.coulomb_friction > 0):  # frictionloss is the only constraint left
             unused += ("mjDSBL_CONSTRAINT",)
+        # a non-finite state must reach the simulator's divergence check, not be reset to qpos0
+        unused += ("mjDSBL_AUTORESET",) if hasattr(flags, "mjDSBL_AUTORESET") else ()
         for name in unused:
             spec.option.disableflags |= int(getattr(flags, name))
         spec.option.gravity = np.array(self.model.gravity.linear)
