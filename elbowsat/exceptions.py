@@ -76,3 +76,7 @@ class ResourceError(ElbowsatError, MemoryError):
 
 class OptionError(ElbowsatError, ValueError):
     """An option of a command or a call is out of range (``--workers 0``, for instance)."""
+
+
+class MissingExtraError(ElbowsatError, ImportError):
+    """An optional extra that a feature needs is not installed; the message names ``pip install 'elbowsat[EXTRA]'``."""

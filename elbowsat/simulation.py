@@ -15,7 +15,8 @@ from elbowsat._validation import as_vector
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.exceptions import NonFiniteError, OptionError, ResourceError
-from elbowsat.plant import Plant
+from elbowsat.plants.base import Plant
+from elbowsat.plants.sensor import DelayLine
 from elbowsat.result import SimulationResult
 from elbowsat.trajectories.base import Trajectory
 
@@ -34,7 +35,9 @@ def log_bytes(nq: int, nv: int, n_theta: int, rows: int) -> int:
         n_theta: Number ℓ of estimated parameters.
         rows: Recorded samples.
     """
-    per_row = 1 + 2 * nq + 10 * nv + n_theta + 2  # t; q, q_d; v, v_d, a_d, p, r, u, v_cmd, δ, η, w; θ̂; ζ̂, Φ
+    per_row = (
+        1 + 3 * nq + 11 * nv + n_theta + 2
+    )  # t; q, q_meas, q_d; v, v_meas, v_d, a_d, p, r, u, v_cmd, δ, η, w; θ̂; ζ̂, Φ
     return 8 * per_row * rows
 
 
@@ -120,6 +123,11 @@ def simulate(
     (samples 0, N, 2N, …, and always the last one); the limit violations and the saturated
     samples of the metrics are counted over every sample.
 
+    The controller reads (q, q̇) through the plant's sensor, (q̃, q̃̇) = ``plant.sensor.measure(q, q̇)``,
+    and its u reaches the plant through a delay line of ``plant.delay`` periods (zero torque before
+    the first command arrives). The log holds the true state and what the controller saw
+    (``q_meas``, ``v_meas``); the tracking error p is the true one.
+
     Args:
         controller: The controller; it is reset first.
         plant: The true robot.
@@ -151,14 +159,34 @@ def simulate(
     v = np.zeros(model.nv)
     Lambda = getattr(controller, "Lambda", 0.0)  # r = ṗ for controllers without a Λ
     controller.reset()
+    sensor = plant.sensor
+    sensor.reset(dt)
+    delay_line = DelayLine(plant.delay, model.nv)
 
     nq, nv = model.nq, model.nv
     n_theta = int(controller.state.theta_hat.size)
     rows = -(-total // log_every) + 1  # samples 0, N, 2N, … and the last one
     check_memory(log_bytes(nq, nv, n_theta, rows), total, log_every)
-    shapes = {"t": (rows,), "q": (rows, nq), "q_d": (rows, nq), "theta_hat": (rows, n_theta)}
+    shapes = {"t": (rows,), "q": (rows, nq), "q_meas": (rows, nq), "q_d": (rows, nq), "theta_hat": (rows, n_theta)}
     shapes.update({"zeta_hat": (rows,), "Phi": (rows,)})
-    names = ("t", "q", "v", "q_d", "v_d", "a_d", "p", "r", "u", "v_cmd", "delta", "eta", "theta_hat", "zeta_hat")
+    names = (
+        "t",
+        "q",
+        "v",
+        "q_meas",
+        "v_meas",
+        "q_d",
+        "v_d",
+        "a_d",
+        "p",
+        "r",
+        "u",
+        "v_cmd",
+        "delta",
+        "eta",
+        "theta_hat",
+        "zeta_hat",
+    )
     buf = {name: np.empty(shapes.get(name, (rows, nv))) for name in (*names, "Phi", "w")}
     limit = plant.torque_limit * (1.0 - 1e-9)  # |u_i| at its bound, as in SimulationResult.metrics
     saturated = np.zeros(nv, dtype=np.int64)
@@ -179,17 +207,19 @@ def simulate(
                     break
                 t = k * dt
                 ref = trajectory(t)
+                q_meas, v_meas = sensor.measure(q, v)
                 try:
-                    u = controller.update(q, v, ref.q, ref.v, ref.a)
+                    u = controller.update(q_meas, v_meas, ref.q, ref.v, ref.a)
                 except NonFiniteError as exc:
                     diverged, reason, t_stop = True, str(exc), t
                     break
                 state = controller.state
                 p = controller.tracking_error(q, ref.q)
-                step = plant.step(q, v, u, dt)
+                step = plant.step(q, v, delay_line.push(u), dt)
                 pending = False
                 buf["t"][j] = t
                 buf["q"][j], buf["v"][j] = q, v
+                buf["q_meas"][j], buf["v_meas"][j] = q_meas, v_meas
                 buf["q_d"][j], buf["v_d"][j], buf["a_d"][j] = ref.q, ref.v, ref.a
                 buf["p"][j] = p
                 buf["r"][j] = sliding_errors(p, v - ref.v, ref.v, ref.a, Lambda).r  # (5)
@@ -227,6 +257,7 @@ def simulate(
         "controller": controller.name,
         "dt": dt,
         "torque_limit": plant.torque_limit.tolist(),
+        "plant": plant.describe(),
         "limit_violations": violations,
         "diverged": diverged,
         "divergence_reason": reason,
