@@ -45,3 +45,15 @@ class TrajectoryError(ElbowsatError, ValueError):
 
 class ReplayError(ElbowsatError, ValueError):
     """A replay cannot be made: the input is not a run or a comparison, or its robot cannot be loaded."""
+
+
+class SweepError(ElbowsatError, ValueError):
+    """A sweep file is malformed: unknown key, zero combinations, unknown distribution, wrong output folder."""
+
+
+class SchedulerError(ElbowsatError, ConnectionError):
+    """The Dask scheduler of a sweep cannot be reached, or was lost while the sweep ran."""
+
+
+class SweepAbortedError(ElbowsatError, RuntimeError):
+    """A sweep stopped before its end (a worker process died); rerunning it resumes."""

@@ -45,6 +45,7 @@ __all__ = [
     "default_scenario",
     "load_comparison_scenario",
     "load_scenario",
+    "scenario_keys",
     "shipped_scenarios",
     "versions",
 ]
@@ -312,6 +313,27 @@ def shipped_scenarios() -> dict[str, Path]:
     """The scenarios shipped with elbowsat, by name (``elbowsat/scenarios/<name>.toml``)."""
     folder = Path(str(importlib.resources.files("elbowsat"))) / "scenarios"
     return {path.stem: path for path in sorted(folder.glob("*.toml"))}
+
+
+def scenario_keys() -> list[str]:
+    """Every key a scenario accepts, as dotted names: ``duration``, ``plant.payload``, ``controller.K``.
+
+    Read from the key tables that :meth:`Scenario.from_dict` validates against: the top-level keys,
+    then each table's keys (the table ``name`` is checked against the module's ``_NAME`` dict), and
+    ``controller.<option>`` for the options of every registered controller. A table without a fixed
+    set of keys is listed as ``name.*``. ``elbowsat sweep`` uses this list for its dotted keys.
+    """
+    keys: list[str] = []
+    for key, kind in _TOP.items():
+        if kind != "table":
+            keys.append(key)
+        elif key == "controller_options":  # the TOML [controller] table
+            options = dict.fromkeys(option for cls in CONTROLLERS.values() for option in cls.options)
+            keys += [f"controller.{option}" for option in options]
+        else:
+            table = globals().get(f"_{key.upper()}")
+            keys += [f"{key}.{sub}" for sub in table] if isinstance(table, dict) else [f"{key}.*"]
+    return keys
 
 
 #: Default comparison scenario of each registered robot (``elbowsat compare --robot NAME``).

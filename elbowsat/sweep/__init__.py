@@ -1,0 +1,38 @@
+"""Sweeps: grids and Monte-Carlo studies of scenarios, on local processes or a Dask cluster.
+
+``elbowsat sweep SWEEP.toml`` from the command line; from Python::
+
+    from elbowsat.sweep import load_sweep, load_table, run_sweep
+
+    spec = load_sweep({"base": "planar_elbow_binding", "controllers": ["proposed", "slotine-li"],
+                       "grid": {"trajectory.td": [0.4, 0.7]}})
+    result = run_sweep(spec, "runs/my-sweep", workers=2)          # or scheduler="tcp://host:8786"
+    rows = load_table(result.directory)                           # one dict per job
+
+The modules: :mod:`~elbowsat.sweep.spec` (the file and its jobs), :mod:`~elbowsat.sweep.draws`
+(the ``[random]`` distributions), :mod:`~elbowsat.sweep.jobs` (one job in a worker),
+:mod:`~elbowsat.sweep.backends` (process pool, Dask), :mod:`~elbowsat.sweep.table`
+(``results.csv``), :mod:`~elbowsat.sweep.summary` (``summary.json``), :mod:`~elbowsat.sweep.run`
+(the whole sweep) and :mod:`~elbowsat.sweep.figures` (matplotlib, imported when drawing).
+"""
+
+from elbowsat.sweep.draws import DISTRIBUTIONS
+from elbowsat.sweep.jobs import Job, JobOutcome, run_job
+from elbowsat.sweep.run import SweepResult, run_sweep
+from elbowsat.sweep.spec import SweepSpec, load_sweep
+from elbowsat.sweep.summary import rms_ratios
+from elbowsat.sweep.table import load_table, table_columns
+
+__all__ = [
+    "DISTRIBUTIONS",
+    "Job",
+    "JobOutcome",
+    "SweepResult",
+    "SweepSpec",
+    "load_sweep",
+    "load_table",
+    "rms_ratios",
+    "run_job",
+    "run_sweep",
+    "table_columns",
+]

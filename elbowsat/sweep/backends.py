@@ -1,0 +1,197 @@
+"""Where the jobs run: a local process pool, or a Dask cluster.
+
+Both pull jobs from an iterator and keep only a bounded window in flight (a few per worker), so
+neither the job list nor the results are ever held whole in memory: each outcome goes to the
+table as soon as it arrives. ``dask.distributed`` is imported only by :class:`DaskBackend`.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import signal
+from abc import ABC, abstractmethod
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from itertools import islice
+from typing import Any
+
+from elbowsat.exceptions import SchedulerError, SweepAbortedError, SweepError
+from elbowsat.sweep.jobs import Job, JobOutcome, failed_outcome, run_job
+
+__all__ = ["CONNECT_TIMEOUT", "Backend", "DaskBackend", "ProcessPoolBackend", "make_backend"]
+
+#: Seconds to wait for a Dask scheduler before giving up.
+CONNECT_TIMEOUT = 5.0
+#: Jobs in flight per worker.
+_PER_WORKER = 2
+
+
+class Backend(ABC):
+    """Runs jobs and yields their outcomes as they complete (in any order)."""
+
+    #: What the summary reports as the backend.
+    description: str = ""
+
+    @abstractmethod
+    def run(self, jobs: Iterable[Job], runs_dir: str | None) -> Iterator[JobOutcome]:
+        """Run ``jobs`` and yield each outcome as it completes; stopping the iteration cancels the rest."""
+
+    def close(self) -> None:  # noqa: B027 (nothing to release by default)
+        """Release the workers."""
+
+    def __enter__(self) -> Backend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _init_worker() -> None:
+    """A pool worker leaves Ctrl-C to the parent, which stops the pool."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class ProcessPoolBackend(Backend):
+    """Local worker processes (``concurrent.futures`` with the ``spawn`` context).
+
+    Args:
+        workers: Number of processes (default: the CPU count).
+    """
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = max(1, workers or os.cpu_count() or 1)
+        self.description = f"process pool, {self.workers} workers"
+
+    def run(self, jobs: Iterable[Job], runs_dir: str | None) -> Iterator[JobOutcome]:  # noqa: D102
+        pool = ProcessPoolExecutor(
+            self.workers, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker
+        )
+        source = iter(jobs)
+        pending: dict[Future[JobOutcome], Job] = {}
+        finished = False
+        try:
+            for job in islice(source, self.workers * _PER_WORKER):
+                pending[pool.submit(run_job, job, runs_dir)] = job
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    job = pending.pop(future)
+                    try:
+                        outcome = future.result()
+                    except BrokenProcessPool as exc:
+                        raise SweepAbortedError(
+                            f"a worker process died (killed, or out of memory) with {len(pending) + 1} jobs in flight;"
+                            " rerun the same command to resume"
+                        ) from exc
+                    except Exception as exc:  # e.g. a job that cannot be pickled
+                        outcome = failed_outcome(job, "error", f"unexpected {type(exc).__name__}: {exc}")
+                    yield outcome
+                    for job in islice(source, 1):
+                        pending[pool.submit(run_job, job, runs_dir)] = job
+            finished = True
+        finally:
+            if finished:
+                pool.shutdown(wait=True)
+            else:  # interrupted: stop now, do not wait for the jobs in flight
+                pool.shutdown(wait=False, cancel_futures=True)
+                for process in list(getattr(pool, "_processes", {}).values()):
+                    process.terminate()
+
+
+class DaskBackend(Backend):
+    """A Dask cluster: a running scheduler (``tcp://HOST:PORT``) or a ``LocalCluster`` (``"local"``).
+
+    Args:
+        scheduler: ``"local"``, or the scheduler's address.
+        workers: Worker processes of the ``LocalCluster`` (default: the CPU count); ignored for a
+            running scheduler, whose workers are its own.
+        timeout: Seconds to wait for a running scheduler.
+
+    Raises:
+        SweepError: If ``dask.distributed`` is not installed.
+        SchedulerError: If the scheduler cannot be reached within ``timeout``.
+    """
+
+    def __init__(self, scheduler: str, workers: int | None = None, timeout: float = CONNECT_TIMEOUT) -> None:
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError as exc:
+            raise SweepError(
+                "--scheduler needs dask.distributed, which is not installed: pip install 'elbowsat[sweep]'"
+            ) from exc
+        self.cluster: Any = None
+        if scheduler == "local":
+            count = max(1, workers or os.cpu_count() or 1)
+            self.cluster = LocalCluster(
+                n_workers=count,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+            self.client = Client(self.cluster, set_as_default=False)
+            self.description = f"dask LocalCluster, {count} workers"
+            return
+        if "://" not in scheduler:
+            raise SweepError(f"--scheduler must be 'local' or an address such as tcp://HOST:8786, got {scheduler!r}")
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)  # the one-line error says it all
+        try:
+            self.client = Client(scheduler, timeout=timeout, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SchedulerError(
+                f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s ({type(exc).__name__}):"
+                " start one with `dask scheduler` and give its address, or use --scheduler local"
+            ) from exc
+        self.description = f"dask scheduler {scheduler}"
+
+    def run(self, jobs: Iterable[Job], runs_dir: str | None) -> Iterator[JobOutcome]:  # noqa: D102
+        from dask.distributed import as_completed
+        from distributed import KilledWorker
+
+        window = max(4, _PER_WORKER * sum(self.client.nthreads().values()))
+        source = iter(jobs)
+        pending: dict[Any, Job] = {}
+        queue = as_completed()
+
+        def submit(job: Job) -> None:
+            future = self.client.submit(run_job, job, runs_dir, key=f"elbowsat-job-{job.job_id}", pure=False)
+            pending[future.key] = job
+            queue.add(future)
+
+        try:
+            for job in islice(source, window):
+                submit(job)
+            for future in queue:
+                job = pending.pop(future.key)
+                try:
+                    outcome = future.result()
+                except KilledWorker as exc:  # the job took down the workers it was given to
+                    outcome = failed_outcome(job, "crashed", f"killed its workers ({exc})")
+                except Exception as exc:
+                    raise SchedulerError(
+                        f"lost the Dask scheduler or its workers ({type(exc).__name__}: {exc});"
+                        " rerun the same command to resume"
+                    ) from exc
+                finally:
+                    future.release()
+                yield outcome
+                for job in islice(source, 1):
+                    submit(job)
+        finally:
+            for future in list(queue.futures):
+                future.cancel()
+
+    def close(self) -> None:  # noqa: D102
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def make_backend(scheduler: str | None = None, workers: int | None = None) -> Backend:
+    """The process pool with no ``scheduler``, else the Dask backend (which connects here)."""
+    if scheduler is None:
+        return ProcessPoolBackend(workers)
+    return DaskBackend(scheduler, workers)

@@ -1,0 +1,127 @@
+"""One job of a sweep: a resolved scenario run by one controller with one seed, in a worker.
+
+:func:`run_job` never raises: a job that raises, or runs past its ``timeout``, comes back as a
+row whose ``status`` says so (``error``, ``timeout``), with the message apart. A run that
+diverges is a normal row with the run's own status, ``diverged``.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from elbowsat.exceptions import ElbowsatError
+
+__all__ = ["FAILED_STATUSES", "Job", "JobOutcome", "JobTimeoutError", "run_job"]
+
+#: Statuses of a job that produced no run: it raised, or ran past the sweep's ``timeout``.
+FAILED_STATUSES = ("error", "timeout", "crashed")
+
+
+class Job(NamedTuple):
+    """A job, as sent to a worker (small and picklable).
+
+    Attributes:
+        job_id: Stable hash of the resolved scenario, the controller and the seed (16 hex digits).
+        controller: Controller name.
+        seed: The scenario's ``seed`` for this job.
+        swept: The swept values by dotted key, as in the sweep file.
+        scenario: The resolved scenario (``Scenario.data``), or the raw keys when ``invalid``.
+        timeout: Wall-time limit in s, or None.
+        invalid: Why the scenario failed validation (the job then fails at once), or None.
+    """
+
+    job_id: str
+    controller: str
+    seed: int
+    swept: dict[str, Any]
+    scenario: dict[str, Any]
+    timeout: float | None = None
+    invalid: str | None = None
+
+
+class JobOutcome(NamedTuple):
+    """What a worker returns: the table row and, for a failed job, its message."""
+
+    row: dict[str, Any]
+    error: str | None = None
+
+
+class JobTimeoutError(ElbowsatError, TimeoutError):
+    """A job ran past the sweep's per-job ``timeout``."""
+
+
+_THREADS_LIMITED = False
+
+
+def _limit_threads() -> None:
+    """One BLAS thread per worker: the workers are the parallelism, and results stay bit for bit."""
+    global _THREADS_LIMITED
+    if not _THREADS_LIMITED:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+        _THREADS_LIMITED = True
+
+
+def _head(job: Job) -> dict[str, Any]:
+    return {"job_id": job.job_id, "controller": job.controller, "seed": job.seed, **job.swept}
+
+
+def failed_outcome(job: Job, status: str, message: str, wall: float = float("nan")) -> JobOutcome:
+    """The row of a job that produced no run."""
+    return JobOutcome({**_head(job), "status": status, "wall_time_s": wall}, f"{status}: {message}")
+
+
+def run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
+    """Run one job and return its row; never raises.
+
+    The ``timeout`` is checked after the build and then at every 1 % of the simulated run (the
+    simulator's progress calls), so a job stops within 1 % of its run after the limit.
+
+    Args:
+        job: The job.
+        runs_dir: When given, the run is saved into ``runs_dir/<job_id>/`` (``run.npz``,
+            ``metrics.json``, ``scenario.json``).
+
+    Returns:
+        The row: ``job_id``, ``controller``, ``seed``, the swept keys, every key of
+        ``metrics.json``, ``status`` and ``wall_time_s`` (the job's whole wall time: build, run
+        and metrics).
+    """
+    tic = time.perf_counter()
+    if job.invalid is not None:
+        return failed_outcome(job, "error", job.invalid, 0.0)
+    _limit_threads()
+
+    def check(step: int = 0, total: int = 0) -> None:
+        if job.timeout is not None and time.perf_counter() - tic > job.timeout:
+            raise JobTimeoutError(f"ran past the sweep's timeout of {job.timeout:g} s")
+
+    try:
+        from elbowsat.io import write_json
+        from elbowsat.scenario import Scenario
+
+        scenario = Scenario.from_dict(job.scenario)
+        setup = scenario.build()
+        check()
+        result = scenario.run(progress=check, setup=setup)
+        if runs_dir is not None:
+            folder = Path(runs_dir) / job.job_id
+            result.save(folder)
+            write_json(folder / "scenario.json", result.meta["scenario"])
+        metrics = result.metrics()
+    except JobTimeoutError as exc:
+        return failed_outcome(job, "timeout", str(exc), time.perf_counter() - tic)
+    except ElbowsatError as exc:
+        return failed_outcome(job, "error", f"{type(exc).__name__}: {exc}", time.perf_counter() - tic)
+    except Exception as exc:  # a bug in one job must not stop the sweep
+        detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        return failed_outcome(job, "error", f"unexpected {detail}", time.perf_counter() - tic)
+    row = _head(job)
+    row.update({key: value for key, value in metrics.items() if key not in row})
+    row["status"] = metrics["status"]
+    row["wall_time_s"] = time.perf_counter() - tic
+    return JobOutcome(row)

@@ -1,0 +1,340 @@
+"""The sweep file: parsing, validation, and its expansion into jobs with stable ids.
+
+A sweep is a base scenario, the controllers, the seeds, a ``[grid]`` of dotted scenario keys
+(every combination) and an optional ``[random]`` table of ``n`` draws on top of the grid::
+
+    base = "planar_elbow_binding"      # a shipped scenario name, a path, or a [base] table
+    controllers = ["proposed", "slotine-li", "sadegh-horowitz", "oracle"]
+    seeds = [0, 1, 2]
+    timeout = 60                       # optional, s per job
+
+    [grid]
+    "trajectory.td" = [0.4, 0.55, 0.7]
+
+    [random]
+    n = 20
+    seed = 7
+    "plant.payload" = { uniform = [0.0, 2.0] }
+
+The jobs are (grid point × draw) × seeds × controllers; the ``n`` draws are the same for every
+grid point. Each override is applied onto the base scenario's keys and the result is validated
+by :meth:`Scenario.from_dict`; the job's scenario ``seed`` is the job's seed. A controller
+takes the ``[controller]`` keys it knows, as ``elbowsat compare`` does.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import itertools
+import json
+import math
+import os
+import sys
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from elbowsat._validation import format_choices
+from elbowsat.controllers import CONTROLLERS
+from elbowsat.exceptions import ScenarioError, SweepError
+from elbowsat.scenario import Scenario, scenario_keys, shipped_scenarios
+from elbowsat.sweep.draws import Distribution, parse_distribution
+from elbowsat.sweep.jobs import Job
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["SWEEP_KEYS", "SweepSpec", "job_id", "load_sweep"]
+
+#: Top-level keys of a sweep file.
+SWEEP_KEYS = ("base", "controllers", "seeds", "timeout", "grid", "random")
+#: Scenario keys that are axes of their own (``controllers``, ``seeds``), not dotted keys.
+_AXES = {"controller": "controllers = [...]", "seed": "seeds = [...]"}
+
+
+def job_id(scenario: Mapping[str, Any], controller: str, seed: int) -> str:
+    """Stable id of a job: the first 16 hex digits of the SHA-256 of its canonical JSON."""
+    text = json.dumps(
+        {"scenario": scenario, "controller": controller, "seed": seed}, sort_keys=True, separators=(",", ":")
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _apply(raw: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """``raw`` with each dotted key set (``controller.K`` goes into the ``[controller]`` table)."""
+    data = copy.deepcopy(dict(raw))
+    for key, value in overrides.items():
+        head, _, sub = key.partition(".")
+        if not sub:
+            data[key] = value
+            continue
+        table = "controller_options" if head == "controller" else head
+        data[table] = {**data.get(table, {}), sub: value}
+    return data
+
+
+def _normalized(raw: Mapping[str, Any]) -> dict[str, Any]:
+    """Scenario keys with the TOML ``[controller]`` table under ``controller_options``."""
+    data = dict(raw)
+    if isinstance(data.get("controller"), dict):
+        options = dict(data.pop("controller"))
+        name = options.pop("name", None)
+        if name is not None:
+            data["controller"] = name
+        data["controller_options"] = {**data.get("controller_options", {}), **options}
+    data.setdefault("controller_options", {})
+    return data
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep. Build it with :func:`load_sweep`.
+
+    Attributes:
+        base: The base scenario's keys as given (``[controller]`` under ``controller_options``).
+        controllers: Controller names, in order.
+        seeds: Scenario seeds, in order.
+        grid: Dotted key → its values (every combination is run).
+        random: Dotted key → its :class:`~elbowsat.sweep.draws.Distribution`.
+        n_random: Number of draws (1 with no ``[random]``: the grid alone).
+        random_seed: Seed of the draws (``[random].seed``, default 0).
+        timeout: Per-job wall-time limit in s, or None.
+    """
+
+    base: dict[str, Any]
+    controllers: tuple[str, ...]
+    seeds: tuple[int, ...]
+    grid: dict[str, tuple[Any, ...]]
+    random: dict[str, Distribution]
+    n_random: int = 1
+    random_seed: int = 0
+    timeout: float | None = None
+
+    @property
+    def swept_keys(self) -> list[str]:
+        """The dotted keys the sweep varies: the grid's, then the random ones."""
+        return [*self.grid, *self.random]
+
+    @property
+    def points(self) -> int:
+        """Number of scenarios (grid combinations × draws)."""
+        return math.prod(len(v) for v in self.grid.values()) * self.n_random
+
+    def __len__(self) -> int:
+        """Number of jobs."""
+        return self.points * len(self.seeds) * len(self.controllers)
+
+    def draws(self) -> list[dict[str, Any]]:
+        """The ``n`` random overrides, from ``[random].seed`` alone (``[{}]`` with no ``[random]``)."""
+        if not self.random:
+            return [{}]
+        rng = np.random.default_rng(self.random_seed)
+        columns = {key: dist.draw(rng, self.n_random) for key, dist in self.random.items()}
+        return [{key: columns[key][i] for key in columns} for i in range(self.n_random)]
+
+    def overrides(self) -> Iterator[dict[str, Any]]:
+        """Every point's overrides by dotted key: grid combinations (file order), then draws."""
+        draws = self.draws()
+        for combo in itertools.product(*self.grid.values()):
+            for draw in draws:
+                yield {**dict(zip(self.grid, combo, strict=True)), **draw}
+
+    def jobs(self) -> Iterator[Job]:
+        """Every job, point after point, then seed after seed, then controller after controller."""
+        for overrides in self.overrides():
+            raw = _apply(self.base, overrides)
+            try:
+                data: dict[str, Any] | None = Scenario.from_dict(raw, controller=self.controllers[0]).data
+                invalid = None
+            except ScenarioError as exc:  # a combination that fails validation fails as jobs
+                data, invalid = None, f"ScenarioError: {exc}"
+            for seed in self.seeds:
+                for name in self.controllers:
+                    scenario = dict(data if data is not None else raw)
+                    accepted = CONTROLLERS[name].options
+                    options = scenario.get("controller_options", {})
+                    scenario["controller_options"] = {k: v for k, v in options.items() if k in accepted}
+                    scenario["controller"], scenario["seed"] = name, seed
+                    yield Job(job_id(scenario, name, seed), name, seed, overrides, scenario, self.timeout, invalid)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The sweep as plain values (for ``sweep.json``), the base resolved with its defaults."""
+        return {
+            "base": self.base,
+            "base_resolved": Scenario.from_dict(self.base, controller=self.controllers[0]).data,
+            "controllers": list(self.controllers),
+            "seeds": list(self.seeds),
+            "grid": {key: list(values) for key, values in self.grid.items()},
+            "random": {
+                "n": self.n_random if self.random else 0,
+                "seed": self.random_seed,
+                **{key: dist.to_dict() for key, dist in self.random.items()},
+            },
+            "timeout": self.timeout,
+        }
+
+    def fingerprint(self) -> str:
+        """Identity of the sweep (everything but ``timeout``): a folder resumes only the same sweep."""
+        content = {key: value for key, value in self.to_dict().items() if key != "timeout"}
+        return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{path} is not valid TOML: {exc}") from exc
+
+
+def _base(value: Any, folder: Path) -> dict[str, Any]:
+    if isinstance(value, Mapping):
+        return _normalized(value)
+    if not isinstance(value, str):
+        raise SweepError(f"sweep key 'base' must be a scenario name, a path or a [base] table, got {value!r}")
+    shipped = shipped_scenarios()
+    path = Path(value) if Path(value).is_absolute() else folder / value
+    if not path.is_file():
+        if value not in shipped:
+            raise SweepError(
+                f"base scenario not found: {value!r} is neither a file nor a shipped scenario"
+                f" ({format_choices(list(shipped))})"
+            )
+        path = shipped[value]
+    return _normalized(_read_toml(path))
+
+
+def _check_key(key: str, valid: list[str]) -> None:
+    if key in _AXES:
+        raise SweepError(f"{key!r} cannot be swept as a key: use {_AXES[key]}")
+    head = key.partition(".")[0]
+    if key not in valid and f"{head}.*" not in valid:
+        close = difflib.get_close_matches(key, valid, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise SweepError(f"unknown dotted key {key!r}{hint}: valid keys are {', '.join(valid)}")
+
+
+def _check_value(base: dict[str, Any], key: str, value: Any, where: str, controller: str) -> None:
+    try:
+        Scenario.from_dict(_apply(base, {key: value}), controller=controller)
+    except ScenarioError as exc:
+        raise SweepError(f"{where} {key!r} = {value!r}: {exc}") from exc
+
+
+def _integers(value: Any, key: str) -> tuple[int, ...]:
+    if isinstance(value, int) and not isinstance(value, bool) and value >= 0:
+        return tuple(range(value))  # seeds = N means 0, 1, ..., N-1
+    if not isinstance(value, list) or not all(isinstance(x, int) and not isinstance(x, bool) for x in value):
+        raise SweepError(f"sweep key {key!r} must be a list of integers (or a count N for 0..N-1), got {value!r}")
+    return tuple(value)
+
+
+def load_sweep(
+    source: str | os.PathLike[str] | Mapping[str, Any], *, folder: str | os.PathLike[str] | None = None
+) -> SweepSpec:
+    """Read and validate a sweep file (or a dict with the same keys).
+
+    Args:
+        source: Path of a ``sweep.toml``, or its content as a dict.
+        folder: Where a relative ``base`` path is looked up (default: the file's folder, or the
+            current folder for a dict).
+
+    Raises:
+        SweepError: On an unknown sweep key or dotted key (the message lists the valid ones), a
+            value the scenario rejects, zero combinations, or an unknown distribution.
+    """
+    if isinstance(source, Mapping):
+        data, where = dict(source), Path(folder) if folder is not None else Path.cwd()
+    else:
+        path = Path(source)
+        if not path.is_file():
+            raise SweepError(f"sweep file not found: {path}")
+        data, where = _read_toml(path), Path(folder) if folder is not None else path.parent
+    for key in data:
+        if key not in SWEEP_KEYS:
+            close = difflib.get_close_matches(key, SWEEP_KEYS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise SweepError(f"unknown sweep key {key!r}{hint}: valid keys are {format_choices(SWEEP_KEYS)}")
+    base = _base(data.get("base", {}), where)
+    try:
+        resolved = Scenario.from_dict(base)
+    except ScenarioError as exc:
+        raise SweepError(f"base scenario: {exc}") from exc
+    names = data.get("controllers", [resolved.controller])
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise SweepError(f"sweep key 'controllers' must be a list of controller names, got {names!r}")
+    for name in names:
+        if name not in CONTROLLERS:
+            raise SweepError(f"unknown controller {name!r}: choose from {format_choices(list(CONTROLLERS))}")
+    controllers = tuple(dict.fromkeys(names))
+    seeds = tuple(dict.fromkeys(_integers(data.get("seeds", [resolved.seed]), "seeds")))
+    timeout = data.get("timeout")
+    if timeout is not None and not (
+        isinstance(timeout, (int, float)) and not isinstance(timeout, bool) and timeout > 0
+    ):
+        raise SweepError(f"sweep key 'timeout' must be a positive number of seconds, got {timeout!r}")
+
+    valid = scenario_keys()
+    grid_table = data.get("grid", {})
+    random_table = dict(data.get("random", {}))
+    for table, name in ((grid_table, "grid"), (random_table, "random")):
+        if not isinstance(table, Mapping):
+            raise SweepError(f"sweep key {name!r} must be a table ([{name}]), got {table!r}")
+    n_random = random_table.pop("n", 1 if not random_table else None)
+    random_seed = random_table.pop("seed", 0)
+    grid: dict[str, tuple[Any, ...]] = {}
+    first = controllers[0] if controllers else resolved.controller
+    for key, values in grid_table.items():
+        _check_key(key, valid)
+        if not isinstance(values, list):
+            raise SweepError(f"grid key {key!r} must be a list of values, got {values!r}")
+        for value in values:
+            _check_value(base, key, value, "grid", first)
+        grid[key] = tuple(values)
+    random: dict[str, Distribution] = {}
+    for key, table in random_table.items():
+        _check_key(key, valid)
+        if key in grid:
+            raise SweepError(f"key {key!r} is both in [grid] and in [random]: keep it in one")
+        random[key] = parse_distribution(key, table)
+    if random:
+        if not (isinstance(n_random, int) and not isinstance(n_random, bool) and n_random >= 0):
+            raise SweepError(f"[random] needs n = <number of draws>, a non-negative integer, got {n_random!r}")
+        if not (isinstance(random_seed, int) and not isinstance(random_seed, bool)):
+            raise SweepError(f"[random] seed must be an integer, got {random_seed!r}")
+        for key, dist in random.items():
+            sample = dist.draw(np.random.default_rng(random_seed), 1)
+            _check_value(base, key, sample[0], "random", first)
+    elif "n" in data.get("random", {}) or "seed" in data.get("random", {}):
+        raise SweepError(
+            '[random] has n or seed but no random key: add a key such as "plant.payload" = { uniform = [0.0, 2.0] }'
+        )
+    options = [key.partition(".")[2] for key in [*grid, *random] if key.startswith("controller.")]
+    for option in options:
+        if not any(option in CONTROLLERS[name].options for name in controllers):
+            raise SweepError(
+                f"controller.{option} is an option of none of the sweep's controllers ({format_choices(controllers)})"
+            )
+    spec = SweepSpec(
+        base,
+        controllers,
+        seeds,
+        grid,
+        random,
+        int(n_random or 0) if random else 1,
+        random_seed,
+        None if timeout is None else float(timeout),
+    )
+    if len(spec) == 0:
+        empty = [f"grid key {k!r}" for k, v in grid.items() if not v]
+        empty += ["controllers"] if not controllers else []
+        empty += ["seeds"] if not seeds else []
+        empty += ["[random] n"] if random and not n_random else []
+        raise SweepError(f"the sweep has zero combinations: {', '.join(empty)} is empty; give it at least one value")
+    return spec
