@@ -96,8 +96,9 @@ class ProcessPoolBackend(Backend):
             if finished:
                 pool.shutdown(wait=True)
             else:  # interrupted: stop now, do not wait for the jobs in flight
+                processes = list((getattr(pool, "_processes", None) or {}).values())
                 pool.shutdown(wait=False, cancel_futures=True)
-                for process in list(getattr(pool, "_processes", {}).values()):
+                for process in processes:
                     process.terminate()
 
 

@@ -59,11 +59,22 @@ SWEEP_KEYS = ("base", "controllers", "seeds", "timeout", "grid", "random")
 _AXES = {"controller": "controllers = [...]", "seed": "seeds = [...]"}
 
 
-def job_id(scenario: Mapping[str, Any], controller: str, seed: int) -> str:
-    """Stable id of a job: the first 16 hex digits of the SHA-256 of its canonical JSON."""
-    text = json.dumps(
-        {"scenario": scenario, "controller": controller, "seed": seed}, sort_keys=True, separators=(",", ":")
-    )
+def job_id(scenario: Mapping[str, Any], controller: str, seed: int, draw: int | None = None) -> str:
+    """Stable id of a job: the first 16 hex digits of the SHA-256 of its canonical JSON.
+
+    Args:
+        scenario: The resolved scenario, with every ``[controller]`` key of the sweep (before
+            each controller takes the keys it knows, so that a key a controller ignores still
+            tells two jobs apart).
+        controller: Controller name.
+        seed: The scenario's seed.
+        draw: Index of the ``[random]`` draw, or None without ``[random]`` (two equal draws,
+            from a ``choice`` for instance, stay two jobs).
+    """
+    content: dict[str, Any] = {"scenario": scenario, "controller": controller, "seed": seed}
+    if draw is not None:
+        content["draw"] = draw
+    text = json.dumps(content, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -139,16 +150,20 @@ class SweepSpec:
         columns = {key: dist.draw(rng, self.n_random) for key, dist in self.random.items()}
         return [{key: columns[key][i] for key in columns} for i in range(self.n_random)]
 
-    def overrides(self) -> Iterator[dict[str, Any]]:
-        """Every point's overrides by dotted key: grid combinations (file order), then draws."""
+    def overrides(self) -> Iterator[tuple[int | None, dict[str, Any]]]:
+        """Every point: the draw's index (None without ``[random]``) and the overrides by dotted key.
+
+        Grid combinations in the order of the file (the last key varies fastest), each with
+        every draw.
+        """
         draws = self.draws()
         for combo in itertools.product(*self.grid.values()):
-            for draw in draws:
-                yield {**dict(zip(self.grid, combo, strict=True)), **draw}
+            for index, draw in enumerate(draws):
+                yield (index if self.random else None), {**dict(zip(self.grid, combo, strict=True)), **draw}
 
     def jobs(self) -> Iterator[Job]:
         """Every job, point after point, then seed after seed, then controller after controller."""
-        for overrides in self.overrides():
+        for index, overrides in self.overrides():
             raw = _apply(self.base, overrides)
             try:
                 data: dict[str, Any] | None = Scenario.from_dict(raw, controller=self.controllers[0]).data
@@ -157,12 +172,12 @@ class SweepSpec:
                 data, invalid = None, f"ScenarioError: {exc}"
             for seed in self.seeds:
                 for name in self.controllers:
-                    scenario = dict(data if data is not None else raw)
+                    scenario = {**(data if data is not None else raw), "controller": name, "seed": seed}
+                    identity = job_id(scenario, name, seed, index)
                     accepted = CONTROLLERS[name].options
                     options = scenario.get("controller_options", {})
                     scenario["controller_options"] = {k: v for k, v in options.items() if k in accepted}
-                    scenario["controller"], scenario["seed"] = name, seed
-                    yield Job(job_id(scenario, name, seed), name, seed, overrides, scenario, self.timeout, invalid)
+                    yield Job(identity, name, seed, overrides, scenario, self.timeout, invalid)
 
     def to_dict(self) -> dict[str, Any]:
         """The sweep as plain values (for ``sweep.json``), the base resolved with its defaults."""
@@ -294,6 +309,9 @@ def load_sweep(
         _check_key(key, valid)
         if not isinstance(values, list):
             raise SweepError(f"grid key {key!r} must be a list of values, got {values!r}")
+        repeated = [v for i, v in enumerate(values) if v in values[:i]]
+        if repeated:
+            raise SweepError(f"grid key {key!r} lists {repeated[0]!r} twice: give each value once")
         for value in values:
             _check_value(base, key, value, "grid", first)
         grid[key] = tuple(values)

@@ -1,0 +1,304 @@
+"""``elbowsat sweep`` on the local process pool: expansion, determinism, failures, resuming, bad input.
+
+Every sweep here is tiny (the elbow, 0.15 s of simulated time, tens of jobs). The interrupted
+sweep is a real ``python -m elbowsat sweep`` process started by the test, stopped with SIGINT and
+then SIGTERM once rows appear in its table, and rerun to completion.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import elbowsat
+from elbowsat.cli import main
+from elbowsat.exceptions import SweepError
+from elbowsat.scenario import Scenario, default_scenario, scenario_keys
+from elbowsat.sweep import load_sweep, load_table, run_sweep, table_columns
+from elbowsat.sweep.table import RESULTS_FILE, metric_keys
+
+#: A small sweep over the paper's elbow with every axis of the format.
+SWEEP = {
+    "base": {"robot": "planar_elbow", "duration": 0.15, "trajectory": {"td": 1.0}},
+    "controllers": ["proposed", "slotine-li", "sadegh-horowitz"],
+    "seeds": [0, 1],
+    "grid": {"trajectory.td": [0.8, 1.0], "plant.input_scaling": [1.3]},
+    "random": {
+        "n": 2,
+        "seed": 7,
+        "plant.payload": {"uniform": [0.0, 2.0]},
+        "trajectory.qf": {"uniform": [[0.5, 1.5], [1.0, 2.0]]},
+    },
+}
+
+def _env() -> dict[str, str]:
+    env = os.environ.copy()
+    root = str(Path(elbowsat.__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+def _without_wall(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows sorted by job_id, without the only column that depends on the machine's load."""
+    return sorted(({k: v for k, v in row.items() if k != "wall_time_s"} for row in rows), key=lambda r: r["job_id"])
+
+
+def _csv_rows(directory: Path) -> list[list[str]]:
+    with (directory / RESULTS_FILE).open(newline="") as handle:
+        return list(csv.reader(handle))
+
+
+# --- the file and its jobs ---------------------------------------------------------------------
+
+
+def test_scenario_keys_cover_every_key_of_a_scenario_and_every_controller_option() -> None:
+    keys = scenario_keys()
+    data = default_scenario("planar_elbow").data
+    for key, value in data.items():
+        if isinstance(value, dict) and key != "controller_options":
+            assert all(f"{key}.{sub}" in keys for sub in value), key
+        elif key != "controller_options":
+            assert key in keys
+    for cls in elbowsat.CONTROLLERS.values():
+        assert all(f"controller.{option}" in keys for option in cls.options)
+
+
+def test_jobs_expand_grid_draws_seeds_and_controllers_with_stable_ids() -> None:
+    spec = load_sweep(SWEEP)
+    jobs = list(spec.jobs())
+    assert len(jobs) == len(spec) == 2 * 1 * 2 * 2 * 3
+    assert len({job.job_id for job in jobs}) == len(jobs)
+    assert [job.job_id for job in load_sweep(SWEEP).jobs()] == [job.job_id for job in jobs]
+    # the draws: key after key in the file's order, from default_rng([random].seed) alone
+    rng = np.random.default_rng(7)
+    payloads = rng.uniform(0.0, 2.0, size=2)
+    qfs = rng.uniform([0.5, 1.5], [1.0, 2.0], size=(2, 2))
+    for job in jobs:
+        assert job.scenario["seed"] == job.seed and job.scenario["controller"] == job.controller
+        assert job.scenario["trajectory"]["td"] == job.swept["trajectory.td"]
+        assert job.scenario["plant"]["input_scaling"] == job.swept["plant.input_scaling"]
+        assert job.scenario["plant"]["payload"] == job.swept["plant.payload"]
+        assert job.swept["plant.payload"] in payloads.tolist()
+        assert job.swept["trajectory.qf"] in qfs.tolist()
+        assert job.scenario["trajectory"]["q0"] == [0.0, 0.0]  # the base's own keys stay
+        Scenario.from_dict(job.scenario)  # every job's scenario is valid as it is
+    assert table_columns(spec.swept_keys)[:7] == [
+        "job_id",
+        "controller",
+        "seed",
+        "trajectory.td",
+        "plant.input_scaling",
+        "plant.payload",
+        "trajectory.qf",
+    ]
+    assert table_columns(spec.swept_keys)[-2:] == ["status", "wall_time_s"]
+
+
+def test_a_controller_takes_the_controller_keys_it_knows() -> None:
+    spec = load_sweep({"controllers": ["proposed", "oracle"], "grid": {"controller.K": [[15.0, 3.0], [20.0, 3.0]]}})
+    jobs = list(spec.jobs())
+    assert [j.scenario["controller_options"] for j in jobs] == [
+        {"K": [15.0, 3.0]},
+        {},
+        {"K": [20.0, 3.0]},
+        {},
+    ]
+    assert len({j.job_id for j in jobs}) == 4  # a key the oracle ignores still tells its jobs apart
+
+
+# --- runs ----------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def two_workers(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("sweep") / "two"
+    run_sweep(SWEEP, out, workers=2)
+    return out
+
+
+def test_rows_are_the_runs_themselves_and_do_not_depend_on_the_worker_count(two_workers: Path, tmp_path: Path) -> None:
+    one = run_sweep(SWEEP, tmp_path / "one", workers=1, figures=False)
+    rows1, rows2 = load_table(one.directory), load_table(two_workers)
+    assert len(rows1) == len(load_sweep(SWEEP)) and _without_wall(rows1) == _without_wall(rows2)
+    header = _csv_rows(two_workers)[0]
+    assert header == table_columns(load_sweep(SWEEP).swept_keys)
+    assert set(metric_keys()) <= set(header)
+    # independent truth: the same scenario run in this process gives the same metrics
+    jobs = {job.job_id: job for job in load_sweep(SWEEP).jobs()}
+    for row in rows1[:3]:
+        metrics = Scenario.from_dict(jobs[row["job_id"]].scenario).run().metrics()
+        for key in ("rms_tracking_error", "max_abs_torque", "steps", "status", "saturated_fraction"):
+            assert row[key] == metrics[key], key
+    assert one.summary["jobs"] == one.summary["done"] == 24 and one.summary["failed"] == one.summary["reused"] == 0
+
+
+def test_summary_ratios_match_the_table(two_workers: Path) -> None:
+    summary = json.loads((two_workers / "summary.json").read_text())
+    rows = load_table(two_workers)
+    swept = load_sweep(SWEEP).swept_keys
+    by_point: dict[str, dict[str, float]] = {}
+    for row in rows:
+        point = json.dumps([row["seed"], *(row[k] for k in swept)])
+        by_point.setdefault(point, {})[row["controller"]] = row["rms_tracking_error"]
+    assert len(by_point) == 8
+    ratios = {
+        name: [runs[name] / min(runs["slotine-li"], runs["sadegh-horowitz"]) for runs in by_point.values()]
+        for name in SWEEP["controllers"]
+    }
+    for name, values in ratios.items():
+        stats = summary["controllers"][name]
+        assert stats["compared"] == 8
+        assert math.isclose(stats["median"], float(np.median(values)))
+        assert math.isclose(stats["p90"], float(np.quantile(values, 0.9)))
+        assert math.isclose(stats["worst"], max(values))
+        assert stats["win_rate"] == sum(v < 1 for v in values) / 8
+    assert summary["controllers"]["proposed"]["diverged"] == 0
+    assert summary["versions"]["elbowsat"] == elbowsat.__version__
+    for figure in ("sweep_ratio_box.png", "sweep_ratio_vs_key.png"):
+        assert (two_workers / figure).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_failing_jobs_become_rows_and_do_not_stop_the_sweep(tmp_path: Path) -> None:
+    sweep = {
+        "base": {"duration": 0.1},
+        "controllers": ["proposed", "oracle"],
+        "grid": {"controller.K": [[15.0, 3.0], [-1.0, 3.0]]},  # K < 0 raises when proposed is built
+    }
+    result = run_sweep(sweep, tmp_path / "fail", workers=1, keep_runs=True, figures=False)
+    rows = {(r["controller"], json.dumps(r["controller.K"])): r for r in load_table(result.directory)}
+    assert rows[("proposed", "[-1.0, 3.0]")]["status"] == "error"
+    assert rows[("proposed", "[-1.0, 3.0]")]["rms_tracking_error"] is None
+    others = [r for key, r in rows.items() if key != ("proposed", "[-1.0, 3.0]")]
+    assert len(others) == 3 and all(r["status"] in ("settled", "not_settled") for r in others)
+    assert result.summary["failed"] == 1 and result.summary["done"] == 3
+    errors = [json.loads(line) for line in (result.directory / "errors.jsonl").read_text().splitlines()]
+    assert len(errors) == 1 and "InvalidGainError" in errors[0]["error"] and "K" in errors[0]["error"]
+    # --keep-runs: one run folder per job that ran, whose metrics are the row's
+    kept = sorted(p.name for p in (result.directory / "runs").iterdir())
+    assert kept == sorted(r["job_id"] for r in rows.values() if r["status"] != "error")
+    row = rows[("oracle", "[15.0, 3.0]")]
+    saved = json.loads((result.directory / "runs" / row["job_id"] / "metrics.json").read_text())
+    assert saved["rms_tracking_error"] == row["rms_tracking_error"]
+
+    timed = run_sweep({**sweep, "timeout": 1e-6}, tmp_path / "timeout", workers=1, figures=False)
+    assert {r["status"] for r in load_table(timed.directory)} == {"timeout", "error"}
+    assert timed.summary["failed"] == 4 and timed.summary["done"] == 0
+
+
+def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path) -> None:
+    """Stop a real CLI process with SIGINT, then its rerun with SIGTERM, then finish; cut a row in half."""
+    sweep = tmp_path / "long.toml"
+    sweep.write_text(
+        'controllers = ["proposed", "slotine-li", "oracle"]\nseeds = 4\n[base]\nduration = 0.15\n'
+        '[grid]\n"trajectory.td" = [0.6, 0.8, 1.0, 1.2, 1.4]\n'
+    )
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "elbowsat", "sweep", str(sweep), "--out", str(out), "--workers", "1"]
+    total = 3 * 4 * 5
+
+    def run_until(rows: int, sig: int) -> int:
+        process = subprocess.Popen(command, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and process.poll() is None:
+            table = out / RESULTS_FILE
+            if table.exists() and len(table.read_text().splitlines()) - 1 >= rows:
+                break
+            time.sleep(0.01)
+        process.send_signal(sig)
+        _, err = process.communicate(timeout=60)
+        assert "rerun the same command to resume" in err and "Traceback" not in err
+        return process.returncode
+
+    assert run_until(3, signal.SIGINT) == 130
+    first = len(_csv_rows(out)) - 1
+    assert 3 <= first < total
+    assert json.loads((out / "summary.json").read_text())["missing"] == total - first
+    assert run_until(first + 3, signal.SIGTERM) == 130
+    second = len(_csv_rows(out)) - 1
+    assert first < second < total
+    # a process killed while writing leaves a partial line: it is dropped and that job rerun
+    last = (out / RESULTS_FILE).read_text().splitlines()[-1]
+    with (out / RESULTS_FILE).open("a") as handle:
+        handle.write(last[: len(last) // 2])
+    done = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["reused"] == second and summary["this_run"]["computed"] == total - second
+    assert summary["jobs"] == summary["done"] == total and summary["missing"] == 0
+    ids = [row[0] for row in _csv_rows(out)[1:]]
+    assert len(ids) == len(set(ids)) == total
+    assert set(ids) == {job.job_id for job in load_sweep(sweep).jobs()}
+    again = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0 and json.loads((out / "summary.json").read_text())["reused"] == total
+
+
+# --- bad input -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            '[grid]\n"plant.payloads" = [0.0, 1.0]\n',
+            "unknown dotted key 'plant.payloads' (did you mean 'plant.payload'?)",
+        ),
+        ('[grid]\n"trajectory.td" = []\n', "zero combinations"),
+        ('[random]\nn = 3\n"plant.payload" = { gauss = [0.0, 1.0] }\n', "unknown distribution 'gauss'"),
+        ('[random]\nn = 0\n"plant.payload" = { uniform = [0.0, 1.0] }\n', "zero combinations"),
+        ("controllers = []\n", "zero combinations"),
+        ('[grid]\n"plant.payload" = ["heavy"]\n', "must be a number"),
+        ("[grid]\nseed = [1, 2]\n", "use seeds = [...]"),
+        ("grid_ = 1\n", "unknown sweep key 'grid_'"),
+        ('base = "no_such_scenario"\n', "base scenario not found"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_no_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, message: str
+) -> None:
+    sweep = tmp_path / "bad.toml"
+    sweep.write_text(text)
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("elbowsat: error: ") and message in err
+    assert not out.exists()
+
+
+def test_unknown_dotted_key_lists_the_valid_ones() -> None:
+    with pytest.raises(SweepError) as info:
+        load_sweep({"grid": {"plant.mass": [1.0]}})
+    assert all(key in str(info.value) for key in ("plant.payload", "trajectory.td", "controller.K", "duration"))
+
+
+def test_a_folder_of_another_sweep_is_refused_unless_overwrite(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    first, second = tmp_path / "a.toml", tmp_path / "b.toml"
+    first.write_text('controllers = ["oracle"]\n[base]\nduration = 0.05\n[grid]\n"trajectory.td" = [1.0]\n')
+    second.write_text('controllers = ["oracle"]\n[base]\nduration = 0.05\n[grid]\n"trajectory.td" = [0.9]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(first), "--out", str(out), "--workers", "1", "--no-figures"]) == 0
+    before = (out / RESULTS_FILE).read_text()
+    assert main(["sweep", str(second), "--out", str(out), "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "holds another sweep" in err and "--overwrite" in err and err.count("\n") == 1
+    assert (out / RESULTS_FILE).read_text() == before
+    assert main(["sweep", str(second), "--out", str(out), "--workers", "1", "--no-figures", "--overwrite"]) == 0
+    rows = load_table(out)
+    assert [r["trajectory.td"] for r in rows] == [0.9]
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    assert main(["sweep", str(first), "--out", str(tmp_path / "other")]) == 2
+    assert "holds no sweep" in capsys.readouterr().err
