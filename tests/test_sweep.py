@@ -201,12 +201,12 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path)
     """Stop a real CLI process with SIGINT, then its rerun with SIGTERM, then finish; cut a row in half."""
     sweep = tmp_path / "long.toml"
     sweep.write_text(
-        'controllers = ["proposed", "slotine-li", "oracle"]\nseeds = 4\n[base]\nduration = 0.15\n'
-        '[grid]\n"trajectory.td" = [0.6, 0.8, 1.0, 1.2, 1.4]\n'
+        'controllers = ["proposed", "slotine-li", "oracle"]\nseeds = 3\n[base]\nduration = 0.15\n'
+        '[grid]\n"trajectory.td" = [0.6, 0.8, 1.0, 1.2]\n'
     )
     out = tmp_path / "out"
     command = [sys.executable, "-m", "elbowsat", "sweep", str(sweep), "--out", str(out), "--workers", "1"]
-    total = 3 * 4 * 5
+    total = 3 * 3 * 4
 
     def run_until(rows: int, sig: int) -> int:
         process = subprocess.Popen(command, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -155,16 +155,17 @@ class DaskBackend(Backend):
         window = max(4, _PER_WORKER * sum(self.client.nthreads().values()))
         source = iter(jobs)
         pending: dict[Any, Job] = {}
-        queue = as_completed()
 
-        def submit(job: Job) -> None:
+        def submit(job: Job) -> Any:
             future = self.client.submit(run_job, job, runs_dir, key=f"elbowsat-job-{job.job_id}", pure=False)
             pending[future.key] = job
-            queue.add(future)
+            return future
 
+        first = [submit(job) for job in islice(source, window)]
+        if not first:
+            return
+        queue = as_completed(first, loop=self.client.loop)
         try:
-            for job in islice(source, window):
-                submit(job)
             for future in queue:
                 job = pending.pop(future.key)
                 try:
@@ -180,7 +181,7 @@ class DaskBackend(Backend):
                     future.release()
                 yield outcome
                 for job in islice(source, 1):
-                    submit(job)
+                    queue.add(submit(job))
         finally:
             for future in list(queue.futures):
                 future.cancel()

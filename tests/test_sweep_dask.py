@@ -1,0 +1,152 @@
+"""``elbowsat sweep`` on Dask: a ``LocalCluster``, and a real scheduler and worker on localhost.
+
+The scheduler and the worker are real processes started by the fixture ``dask_cluster``:
+``dask scheduler --host 127.0.0.1 --port 0 --scheduler-file F`` and
+``dask worker --scheduler-file F --nworkers 1 --nthreads 1``, with this checkout on their
+``PYTHONPATH``; the fixture stops both (SIGTERM, then SIGKILL) when the module ends. Both Dask
+tables must equal the local process pool's, row for row (all columns but ``wall_time_s``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+import elbowsat
+from elbowsat.cli import main
+from elbowsat.sweep import load_table, run_sweep
+
+pytest.importorskip("distributed", reason="the sweep extra: pip install 'elbowsat[sweep]'")
+
+SWEEP = {
+    "base": {"robot": "planar_elbow", "duration": 0.15, "trajectory": {"td": 1.0}},
+    "controllers": ["proposed", "slotine-li", "sadegh-horowitz"],
+    "seeds": [0, 1],
+    "grid": {"plant.input_scaling": [1.3]},
+    "random": {"n": 2, "seed": 3, "plant.payload": {"uniform": [0.0, 1.0]}},
+}
+DASK = str(Path(sys.executable).with_name("dask"))
+
+
+def _env() -> dict[str, str]:
+    env = os.environ.copy()
+    root = str(Path(elbowsat.__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+def _without_wall(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return sorted(({k: v for k, v in row.items() if k != "wall_time_s"} for row in rows), key=lambda r: r["job_id"])
+
+
+@pytest.fixture(scope="module")
+def pool_rows(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, Any]]:
+    out = tmp_path_factory.mktemp("pool") / "sweep"
+    run_sweep(SWEEP, out, workers=2, figures=False)
+    return _without_wall(load_table(out))
+
+
+def _stop(process: subprocess.Popen[bytes]) -> None:
+    if process.poll() is None:
+        process.terminate()
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+@pytest.fixture(scope="module")
+def dask_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """A real ``dask scheduler`` and ``dask worker`` on localhost; yields the scheduler's address."""
+    folder = tmp_path_factory.mktemp("dask")
+    file = folder / "scheduler.json"
+    logs = [(folder / "scheduler.log").open("wb"), (folder / "worker.log").open("wb")]
+    scheduler = subprocess.Popen(
+        [DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--scheduler-file", str(file), "--no-dashboard"],
+        env=_env(),
+        stdout=logs[0],
+        stderr=subprocess.STDOUT,
+        cwd=folder,
+    )
+    processes = [scheduler]
+    try:
+        deadline = time.monotonic() + 60
+        while not file.exists() and time.monotonic() < deadline and scheduler.poll() is None:
+            time.sleep(0.1)
+        assert file.exists(), (folder / "scheduler.log").read_text()
+        worker = subprocess.Popen(
+            [DASK, "worker", "--scheduler-file", str(file), "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+            env=_env(),
+            stdout=logs[1],
+            stderr=subprocess.STDOUT,
+            cwd=folder,
+        )
+        processes.append(worker)
+        address = json.loads(file.read_text())["address"]
+        from dask.distributed import Client
+
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(1, timeout=60)
+        yield address
+    finally:
+        for process in reversed(processes):
+            _stop(process)
+        for log in logs:
+            log.close()
+
+
+def test_a_local_cluster_of_two_workers_gives_the_pool_s_table(pool_rows: list[dict[str, Any]], tmp_path: Path) -> None:
+    result = run_sweep(SWEEP, tmp_path / "local", workers=2, scheduler="local", figures=False)
+    assert result.summary["backend"] == "dask LocalCluster, 2 workers"
+    assert result.summary["done"] == len(pool_rows) == 12
+    assert _without_wall(load_table(result.directory)) == pool_rows
+
+
+def test_a_running_scheduler_and_worker_give_the_pool_s_table(
+    pool_rows: list[dict[str, Any]], dask_cluster: str, tmp_path: Path
+) -> None:
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(
+        'controllers = ["proposed", "slotine-li", "sadegh-horowitz"]\nseeds = [0, 1]\n'
+        '[base]\nrobot = "planar_elbow"\nduration = 0.15\n[base.trajectory]\ntd = 1.0\n'
+        '[grid]\n"plant.input_scaling" = [1.3]\n'
+        '[random]\nn = 2\nseed = 3\n"plant.payload" = { uniform = [0.0, 1.0] }\n'
+    )
+    out = tmp_path / "cluster"
+    done = subprocess.run(
+        [sys.executable, "-m", "elbowsat", "sweep", str(sweep), "--out", str(out), "--scheduler", dask_cluster],
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["backend"] == f"dask scheduler {dask_cluster}" and "distributed" in summary["versions"]
+    assert _without_wall(load_table(out)) == pool_rows
+
+
+def test_an_unreachable_scheduler_is_one_line_exit_2_and_no_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with socket.socket() as probe:  # a port nobody listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('controllers = ["oracle"]\n[base]\nduration = 0.05\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--out", str(out), "--scheduler", f"tcp://127.0.0.1:{port}"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot reach the Dask scheduler" in err and "dask scheduler" in err
+    assert not out.exists()
