@@ -42,6 +42,7 @@ SWEEP = {
     },
 }
 
+
 def _env() -> dict[str, str]:
     env = os.environ.copy()
     root = str(Path(elbowsat.__file__).resolve().parent.parent)
@@ -302,3 +303,11 @@ def test_a_folder_of_another_sweep_is_refused_unless_overwrite(
     (tmp_path / "other" / "notes.txt").write_text("mine")
     assert main(["sweep", str(first), "--out", str(tmp_path / "other")]) == 2
     assert "holds no sweep" in capsys.readouterr().err
+
+
+def test_the_example_sweep_file_is_the_documented_study() -> None:
+    spec = load_sweep(Path(__file__).resolve().parent.parent / "examples" / "sweep.toml")
+    assert len(spec) == 9 * 20 * 3 * 4 == 2160 and spec.timeout == 300
+    first = next(spec.jobs())
+    assert first.scenario["plant"]["torque_limit"] == [13.0, 4.0]  # from planar_elbow_binding
+    assert 0.5 <= first.swept["trajectory.qf"][0] <= 2.0 and 0.0 <= first.swept["plant.payload"] <= 2.0

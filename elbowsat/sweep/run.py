@@ -158,7 +158,9 @@ def run_sweep(
                         "jobs_per_s": computed / wall if wall > 0 else None,
                     },
                 }
-                summary = summarize(directory, swept, jobs=total, reused=reused, extra=extra)
+                summary = summarize(
+                    directory, swept, jobs=total, reused=reused, extra=extra, controllers=spec.controllers
+                )
                 write_json(directory / SUMMARY_FILE, summary)
     drawn: list[Path] = []
     if figures:

@@ -84,7 +84,13 @@ def _stats(values: list[float]) -> dict[str, Any]:
 
 
 def summarize(
-    directory: str | os.PathLike[str], swept: Sequence[str], *, jobs: int, reused: int, extra: dict[str, Any]
+    directory: str | os.PathLike[str],
+    swept: Sequence[str],
+    *,
+    jobs: int,
+    reused: int,
+    extra: dict[str, Any],
+    controllers: Sequence[str] = (),
 ) -> dict[str, Any]:
     """The content of ``summary.json``, read from the table in ``directory``.
 
@@ -94,6 +100,7 @@ def summarize(
         jobs: Number of jobs of the sweep.
         reused: Jobs found done in the table when this run started.
         extra: Added as they are (versions, backend, this run's timing).
+        controllers: The order of the controllers in the summary (the sweep's).
     """
     statuses: dict[str, int] = defaultdict(int)
     for row in read_rows(directory):
@@ -112,5 +119,7 @@ def summarize(
         "statuses": dict(sorted(statuses.items())),
         **extra,
         "ratio": "RMS ‖p‖ / min(RMS ‖p‖ of slotine-li, sadegh-horowitz) on the same scenario and seed",
-        "controllers": {name: _stats(values) for name, values in by_controller.items()},
+        "controllers": {
+            name: _stats(by_controller[name]) for name in [*controllers, *by_controller] if name in by_controller
+        },
     }
