@@ -63,7 +63,7 @@ class ProcessPoolBackend(Backend):
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = max(1, workers or os.cpu_count() or 1)
-        self.description = f"process pool, {self.workers} workers"
+        self.description = f"process pool, {self.workers} worker{'s' if self.workers != 1 else ''}"
 
     def run(self, jobs: Iterable[Job], runs_dir: str | None) -> Iterator[JobOutcome]:  # noqa: D102
         pool = ProcessPoolExecutor(

@@ -1,8 +1,12 @@
 """The sweep's table, ``results.csv``: one row per job, appended atomically row by row.
 
-Each row is written with one ``write`` of the whole line, then flushed and fsynced, so a row is
-either in the file or not. A process killed in the middle of a write can leave a partial last
-line; :class:`ResultTable` drops it when the table is opened again, and that job is rerun.
+Each row is written with one ``write`` of the whole line to a file opened for appending (no
+buffer in between), so a row is either in the file or not; the file is fsynced at most every
+:data:`FSYNC_INTERVAL` seconds and when it is closed (an fsync per row would cost ~4 ms a row
+and cap a large cluster at a few hundred jobs/s). A process killed in the middle of a write can
+leave a partial last line; :class:`ResultTable` drops it when the table is opened again, and
+that job is rerun. A machine that loses power loses at most the rows of the last interval,
+which are rerun the same way.
 
 Cells: numbers as Python writes them (``repr``, exact round trip; ``nan`` for NaN), lists and
 booleans as JSON text (``[0.5, 1.0]``, ``true``), None as an empty cell.
@@ -15,6 +19,7 @@ import io
 import json
 import math
 import os
+import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -35,6 +40,8 @@ __all__ = [
 ]
 
 RESULTS_FILE = "results.csv"
+#: Seconds between two fsyncs of the table.
+FSYNC_INTERVAL = 0.25
 ERRORS_FILE = "errors.jsonl"
 #: Columns that hold text, never parsed as numbers.
 _TEXT = ("job_id", "controller", "status", "robot")
@@ -141,9 +148,11 @@ class ResultTable:
                 if header is None:
                     os.truncate(self.path, 0)
         self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        self._errors = os.open(self.path.with_name(ERRORS_FILE), os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        self._synced = time.monotonic()
         if os.fstat(self._fd).st_size == 0:
             self._write(_line(self.columns))
-        self._errors = os.open(self.path.with_name(ERRORS_FILE), os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+            self.sync()
 
     def _write(self, text: str, fd: int | None = None) -> None:
         data = text.encode("utf-8")
@@ -151,7 +160,14 @@ class ResultTable:
         written = os.write(target, data)
         while written < len(data):  # a short write: finish the line
             written += os.write(target, data[written:])
-        os.fsync(target)
+        if time.monotonic() - self._synced > FSYNC_INTERVAL:
+            self.sync()
+
+    def sync(self) -> None:
+        """Flush the table and the error journal to the disk."""
+        for fd in (self._fd, self._errors):
+            os.fsync(fd)
+        self._synced = time.monotonic()
 
     def append(self, row: dict[str, Any], error: str | None = None) -> None:
         """Append one row (and, for a failed job, its message to ``errors.jsonl``)."""
@@ -161,7 +177,11 @@ class ResultTable:
         self.done.add(str(row["job_id"]))
 
     def close(self) -> None:
-        """Close the files."""
+        """Flush and close the files."""
+        try:
+            self.sync()
+        except OSError:
+            pass
         for fd in (self._fd, self._errors):
             try:
                 os.close(fd)
