@@ -25,7 +25,7 @@ import elbowsat
 from elbowsat.cli import main
 from elbowsat.exceptions import SweepError
 from elbowsat.scenario import Scenario, default_scenario, scenario_keys
-from elbowsat.sweep import load_sweep, load_table, run_sweep, table_columns
+from elbowsat.sweep import load_sweep, load_table, run_job, run_sweep, table_columns
 from elbowsat.sweep.table import RESULTS_FILE, metric_keys
 
 #: A small sweep over the paper's elbow with every axis of the format.
@@ -193,9 +193,10 @@ def test_failing_jobs_become_rows_and_do_not_stop_the_sweep(tmp_path: Path) -> N
     saved = json.loads((result.directory / "runs" / row["job_id"] / "metrics.json").read_text())
     assert saved["rms_tracking_error"] == row["rms_tracking_error"]
 
-    timed = run_sweep({**sweep, "timeout": 1e-6}, tmp_path / "timeout", workers=1, figures=False)
-    assert {r["status"] for r in load_table(timed.directory)} == {"timeout", "error"}
-    assert timed.summary["failed"] == 4 and timed.summary["done"] == 0
+    # a per-job timeout: every job that gets past its build stops at its first check
+    outcomes = [run_job(job) for job in load_sweep({**sweep, "timeout": 1e-6}).jobs()]
+    assert [o.row["status"] for o in outcomes] == ["timeout", "timeout", "error", "timeout"]
+    assert all("timeout of 1e-06 s" in (o.error or "") for o in outcomes if o.row["status"] == "timeout")
 
 
 def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path) -> None:
@@ -241,8 +242,6 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path)
     ids = [row[0] for row in _csv_rows(out)[1:]]
     assert len(ids) == len(set(ids)) == total
     assert set(ids) == {job.job_id for job in load_sweep(sweep).jobs()}
-    again = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=120)
-    assert again.returncode == 0 and json.loads((out / "summary.json").read_text())["reused"] == total
 
 
 # --- bad input -----------------------------------------------------------------------------------

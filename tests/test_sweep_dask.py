@@ -3,8 +3,10 @@
 The scheduler and the worker are real processes started by the fixture ``dask_cluster``:
 ``dask scheduler --host 127.0.0.1 --port 0 --scheduler-file F`` and
 ``dask worker --scheduler-file F --nworkers 1 --nthreads 1``, with this checkout on their
-``PYTHONPATH``; the fixture stops both (SIGTERM, then SIGKILL) when the module ends. Both Dask
-tables must equal the local process pool's, row for row (all columns but ``wall_time_s``).
+``PYTHONPATH``; the fixture stops both (SIGTERM, then SIGKILL) when the module ends. The sweep
+is sent to them by the command line (``elbowsat sweep --scheduler ADDRESS``, its ``main`` called
+in this process). Both Dask tables must equal the local process pool's, row for row (all columns
+but ``wall_time_s``).
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ def _without_wall(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 @pytest.fixture(scope="module")
 def pool_rows(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, Any]]:
     out = tmp_path_factory.mktemp("pool") / "sweep"
-    run_sweep(SWEEP, out, workers=2, figures=False)
+    run_sweep(SWEEP, out, workers=1, figures=False)
     return _without_wall(load_table(out))
 
 
@@ -124,14 +126,7 @@ def test_a_running_scheduler_and_worker_give_the_pool_s_table(
         '[random]\nn = 2\nseed = 3\n"plant.payload" = { uniform = [0.0, 1.0] }\n'
     )
     out = tmp_path / "cluster"
-    done = subprocess.run(
-        [sys.executable, "-m", "elbowsat", "sweep", str(sweep), "--out", str(out), "--scheduler", dask_cluster],
-        env=_env(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert done.returncode == 0, done.stderr
+    assert main(["sweep", str(sweep), "--out", str(out), "--scheduler", dask_cluster]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["backend"] == f"dask scheduler {dask_cluster}" and "distributed" in summary["versions"]
     assert _without_wall(load_table(out)) == pool_rows
