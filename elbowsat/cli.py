@@ -375,7 +375,7 @@ def _sweep(args: argparse.Namespace) -> int:
     def stop(signum: int, frame: Any) -> None:
         raise KeyboardInterrupt
 
-    signal.signal(signal.SIGTERM, stop)  # `kill` stops the sweep as Ctrl-C does; rerunning resumes
+    previous = signal.signal(signal.SIGTERM, stop)  # `kill` stops the sweep as Ctrl-C does; rerunning resumes
     bar = Progress(
         TextColumn("sweep"),
         BarColumn(),
@@ -410,12 +410,16 @@ def _sweep(args: argparse.Namespace) -> int:
                 progress=progress,
             )
     except KeyboardInterrupt:
-        print(f"elbowsat: interrupted; the rows done are in {out}/results.csv: rerun the same command to resume",
-              file=sys.stderr)
+        print(
+            f"elbowsat: interrupted; the rows done are in {out}/results.csv: rerun the same command to resume",
+            file=sys.stderr,
+        )
         return 130
     except SweepAbortedError as exc:
         print(f"elbowsat: error: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     summary = result.summary
     run = summary["this_run"]
     rate = f", {run['jobs_per_s']:.2f} jobs/s" if run["jobs_per_s"] else ""
@@ -436,13 +440,20 @@ def _sweep(args: argparse.Namespace) -> int:
 
         for name, stats in summary["controllers"].items():
             table.add_row(
-                name, str(stats["compared"]), cell(stats["median"]), cell(stats["p90"]), cell(stats["worst"]),
-                f"{stats['win_rate']:.0%}", str(stats["diverged"]),
+                name,
+                str(stats["compared"]),
+                cell(stats["median"]),
+                cell(stats["p90"]),
+                cell(stats["worst"]),
+                f"{stats['win_rate']:.0%}",
+                str(stats["diverged"]),
             )
         console.print(table)
     if summary["failed"]:
-        print(f"elbowsat: warning: {summary['failed']} jobs failed; their messages are in {out}/errors.jsonl",
-              file=sys.stderr)
+        print(
+            f"elbowsat: warning: {summary['failed']} jobs failed; their messages are in {out}/errors.jsonl",
+            file=sys.stderr,
+        )
     figures = f" and {len(result.figures)} figures" if result.figures else ""
     console.print(f"wrote {out}/: results.csv, summary.json, sweep.json{figures}")
     return EXIT_OK if summary["failed"] == 0 else EXIT_DIVERGED
