@@ -56,4 +56,4 @@ class SchedulerError(ElbowsatError, ConnectionError):
 
 
 class SweepAbortedError(ElbowsatError, RuntimeError):
-    """A sweep stopped before its end (a worker process died); rerunning it resumes."""
+    """A sweep stopped before its end (a worker process died, the scheduler was lost); rerunning it resumes."""

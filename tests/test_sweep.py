@@ -200,7 +200,8 @@ def test_failing_jobs_become_rows_and_do_not_stop_the_sweep(tmp_path: Path) -> N
 
 
 def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path) -> None:
-    """Stop a real CLI process with SIGINT, then its rerun with SIGTERM, then finish; cut a row in half."""
+    """Stop a real CLI process with SIGINT; kill its rerun's pool worker (SIGKILL, found in /proc);
+    stop the next rerun with SIGTERM; cut the last row in half; then rerun to the end."""
     sweep = tmp_path / "long.toml"
     sweep.write_text(
         'controllers = ["proposed", "slotine-li", "oracle"]\nseeds = 3\n[base]\nduration = 0.15\n'
@@ -210,7 +211,14 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path)
     command = [sys.executable, "-m", "elbowsat", "sweep", str(sweep), "--out", str(out), "--workers", "1"]
     total = 3 * 3 * 4
 
-    def run_until(rows: int, sig: int) -> int:
+    def pool_worker(pid: int) -> int:
+        """The pool's worker among the children of ``pid`` (not multiprocessing's resource tracker)."""
+        for child in Path(f"/proc/{pid}/task/{pid}/children").read_text().split():
+            if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                return int(child)
+        raise AssertionError("no pool worker found")
+
+    def run_until(rows: int, sig: int | None) -> int:
         process = subprocess.Popen(command, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and process.poll() is None:
@@ -218,15 +226,22 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path)
             if table.exists() and len(table.read_text().splitlines()) - 1 >= rows:
                 break
             time.sleep(0.01)
-        process.send_signal(sig)
+        if sig is None:
+            os.kill(pool_worker(process.pid), signal.SIGKILL)
+        else:
+            process.send_signal(sig)
         _, err = process.communicate(timeout=60)
         assert "rerun the same command to resume" in err and "Traceback" not in err
+        assert sig is not None or "a worker process died" in err
         return process.returncode
 
     assert run_until(3, signal.SIGINT) == 130
     first = len(_csv_rows(out)) - 1
     assert 3 <= first < total
     assert json.loads((out / "summary.json").read_text())["missing"] == total - first
+    if Path("/proc/self/task").is_dir():
+        assert run_until(first + 3, None) == 1  # a killed worker stops the sweep; the rows stay
+        first = len(_csv_rows(out)) - 1
     assert run_until(first + 3, signal.SIGTERM) == 130
     second = len(_csv_rows(out)) - 1
     assert first < second < total

@@ -173,7 +173,7 @@ class DaskBackend(Backend):
                 except KilledWorker as exc:  # the job took down the workers it was given to
                     outcome = failed_outcome(job, "crashed", f"killed its workers ({exc})")
                 except Exception as exc:
-                    raise SchedulerError(
+                    raise SweepAbortedError(
                         f"lost the Dask scheduler or its workers ({type(exc).__name__}: {exc});"
                         " rerun the same command to resume"
                     ) from exc

@@ -116,8 +116,9 @@ def run_sweep(
 
     Raises:
         SweepError: On a bad sweep or another sweep's folder, before anything is written.
-        SchedulerError: If the scheduler cannot be reached (before anything is written) or is lost.
-        SweepAbortedError: If a worker process of the local pool dies; rerunning resumes.
+        SchedulerError: If the scheduler cannot be reached (before anything is written).
+        SweepAbortedError: If a worker process of the local pool dies, or the scheduler is lost;
+            rerunning resumes.
     """
     spec = spec if isinstance(spec, SweepSpec) else load_sweep(spec)
     directory = Path(out)
