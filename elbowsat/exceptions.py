@@ -80,3 +80,15 @@ class OptionError(ElbowsatError, ValueError):
 
 class MissingExtraError(ElbowsatError, ImportError):
     """An optional extra that a feature needs is not installed; the message names ``pip install 'elbowsat[EXTRA]'``."""
+
+
+class SweepError(ElbowsatError, ValueError):
+    """A sweep file is malformed: unknown key, zero combinations, unknown distribution, wrong output folder."""
+
+
+class SchedulerError(ElbowsatError, ConnectionError):
+    """The Dask scheduler of a sweep cannot be reached, or was lost while the sweep ran."""
+
+
+class SweepAbortedError(ElbowsatError, RuntimeError):
+    """A sweep stopped before its end (a worker process died, the scheduler was lost); rerunning it resumes."""
