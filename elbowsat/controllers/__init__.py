@@ -7,6 +7,7 @@ from elbowsat.controllers.gains import AdaptiveSaturatedGains
 from elbowsat.controllers.literal import LiteralAdaptiveSaturatedController
 from elbowsat.controllers.oracle import OracleController
 from elbowsat.controllers.pd_gravity import PDGravityController
+from elbowsat.controllers.pid_antiwindup import PIDAntiWindupController
 from elbowsat.controllers.sadegh_horowitz import SadeghHorowitzController
 from elbowsat.controllers.slotine_li import SlotineLiController
 
@@ -22,6 +23,7 @@ CONTROLLERS: dict[str, type[Controller]] = {
         PDGravityController,
         OracleController,
         LiteralAdaptiveSaturatedController,
+        PIDAntiWindupController,
     )
 }
 
@@ -35,6 +37,7 @@ __all__ = [
     "LiteralAdaptiveSaturatedController",
     "OracleController",
     "PDGravityController",
+    "PIDAntiWindupController",
     "SadeghHorowitzController",
     "SlotineLiController",
 ]
