@@ -249,21 +249,27 @@ def _compare(args: argparse.Namespace) -> int:
         except (ValueError, OverflowError) as exc:
             print(f"elbowsat: warning: figures skipped ({exc})", file=sys.stderr)
     table = Table(title=f"{Path(scenario.robot).stem}: comparison (‖p‖ in rad)")
-    for column in ("controller", "RMS", "max", "final", "sat. [s]", "viol.", "status"):
+    ratio = any("rms_ratio_to_optimal" in row for row in result.rows)  # the optimum ran: RMS ÷ its RMS
+    columns = ("controller", "RMS", *(("RMS/opt.",) if ratio else ()), "max", "final", "sat. [s]", "viol.", "status")
+    for column in columns:
         table.add_column(column, justify="left" if column in ("controller", "status") else "right", no_wrap=True)
     for row in result.rows:
         label = f"{row['controller']} (ref.)" if row.get("reference") else row["controller"]
+        extra = ("–",) if ratio else ()
         if "error" in row:
-            table.add_row(label, "–", "–", "–", "–", "–", f"failed: {row['error']}")
+            table.add_row(label, "–", *extra, "–", "–", "–", "–", f"failed: {row['error']}")
             continue
         if row["diverged"]:  # errors over a truncated run would mislead
             table.add_row(
-                label, "–", "–", "–", "–", str(row["limit_violations"]), f"diverged {row['diverged_at_s']:.3f} s"
+                label, "–", *extra, "–", "–", "–", str(row["limit_violations"]), f"diverged {row['diverged_at_s']:.3f} s"
             )
             continue
+        if ratio:
+            extra = (f"{row['rms_ratio_to_optimal']:.2f}",)
         table.add_row(
             label,
             f"{row['rms_tracking_error']:.3g}",
+            *extra,
             f"{row['max_tracking_error']:.3g}",
             f"{row['final_tracking_error']:.3g}",
             f"{row['saturated_time_s']:.3f}",

@@ -24,9 +24,12 @@ from elbowsat.io import write_json
 from elbowsat.result import SimulationResult, load_result
 from elbowsat.scenario import Scenario, versions
 
-__all__ = ["COMPARISON_FILE", "ComparisonResult", "compare", "parse_controllers"]
+__all__ = ["COMPARISON_FILE", "OPTIMUM", "ComparisonResult", "add_optimum_ratios", "compare", "parse_controllers"]
 
 COMPARISON_FILE = "comparison.json"
+
+#: The controller whose RMS is the scenario's lower bound (the offline optimum on the true plant).
+OPTIMUM = "optimal"
 
 
 @dataclass(frozen=True)
@@ -100,6 +103,24 @@ def _run_one(data: dict[str, Any], name: str, out: str, queue: Any) -> dict[str,
             queue.put((name, -1, -1))
 
 
+def add_optimum_ratios(rows: list[dict[str, Any]]) -> float | None:
+    """Add ``rms_ratio_to_optimal`` (RMS / RMS of ``optimal``) to every completed row, in place.
+
+    Nothing is added when ``optimal`` is not among the rows, failed or diverged.
+
+    Returns:
+        The optimum's RMS ‖p‖ in rad, or None.
+    """
+    done = [row for row in rows if "error" not in row and not row.get("diverged")]
+    optimum = next((row for row in done if row["controller"] == OPTIMUM), None)
+    if optimum is None or not optimum["rms_tracking_error"] > 0:
+        return None
+    bound = float(optimum["rms_tracking_error"])
+    for row in done:
+        row["rms_ratio_to_optimal"] = float(row["rms_tracking_error"]) / bound
+    return bound
+
+
 def compare(
     scenario: Scenario,
     controllers: Sequence[str] | None = None,
@@ -151,6 +172,7 @@ def compare(
                         jobs[name].result()
                         pending.discard(name)
             rows = [jobs[name].result() for name in names]
+        add_optimum_ratios(rows)
     finally:
         if manager is not None:
             manager.shutdown()

@@ -45,3 +45,7 @@ class TrajectoryError(ElbowsatError, ValueError):
 
 class ReplayError(ElbowsatError, ValueError):
     """A replay cannot be made: the input is not a run or a comparison, or its robot cannot be loaded."""
+
+
+class MissingExtraError(ElbowsatError, ImportError):
+    """An optional extra is not installed; the message names the ``pip install 'elbowsat[EXTRA]'``."""

@@ -120,7 +120,8 @@ class SimulationResult:
         which some commanded |u_i| exceeded ū_i; ``saturated_fraction`` is, per joint, the
         fraction of samples with |u_i| at its bound, and ``saturated_time_s`` the time with some
         joint at its bound. ``parameter_error`` is ‖θ̂(T) − θ‖/‖θ‖ against the true plant's
-        parameters (payload included) for adaptive controllers, else None.
+        parameters (payload included) for adaptive controllers, else None. A controller that keeps
+        counters (the MPC's solves and failed solves) adds ``controller_statistics``.
         """
         p = self.series["p"]
         u = self.series["u"]
@@ -130,7 +131,7 @@ class SimulationResult:
         steps = self.steps
         at_bound = np.abs(u) >= limit * (1.0 - 1e-9)
         dt = float(self.meta.get("dt", 0.0))
-        return {
+        metrics = {
             "robot": self.meta.get("robot"),
             "controller": self.meta.get("controller"),
             "steps": steps,
@@ -151,6 +152,9 @@ class SimulationResult:
             "diverged_at_s": self.meta.get("diverged_at_s"),
             "wall_time_s": float(self.meta.get("wall_time_s", float("nan"))),
         }
+        if "controller_statistics" in self.meta:
+            metrics["controller_statistics"] = self.meta["controller_statistics"]
+        return metrics
 
     def _parameter_error(self) -> float | None:
         """‖θ̂(T) − θ‖ / ‖θ‖ against the plant's true parameters, where both are known."""

@@ -61,6 +61,7 @@ def simulate(
     v = np.zeros(model.nv)
     Lambda = getattr(controller, "Lambda", 0.0)  # r = ṗ for controllers without a Λ
     controller.reset()
+    controller.prepare(trajectory, duration)
 
     nq, nv = model.nq, model.nv
     n_theta = int(controller.state.theta_hat.size)
@@ -137,6 +138,9 @@ def simulate(
         "wall_time_s": wall,
         "real_time_factor": (k * dt) / wall if wall > 0 else float("nan"),
     }
+    statistics = controller.statistics()
+    if statistics:
+        info["controller_statistics"] = statistics
     if meta:
         info.update(meta)
     if progress is not None:

@@ -5,6 +5,8 @@ from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.computed_torque import ComputedTorqueController
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
 from elbowsat.controllers.literal import LiteralAdaptiveSaturatedController
+from elbowsat.controllers.mpc import MPCController, MPCOracleController
+from elbowsat.controllers.optimal import OptimalController
 from elbowsat.controllers.oracle import OracleController
 from elbowsat.controllers.pd_gravity import PDGravityController
 from elbowsat.controllers.pid_antiwindup import PIDAntiWindupController
@@ -24,6 +26,9 @@ CONTROLLERS: dict[str, type[Controller]] = {
         OracleController,
         LiteralAdaptiveSaturatedController,
         PIDAntiWindupController,
+        MPCController,
+        MPCOracleController,
+        OptimalController,
     )
 }
 
@@ -35,6 +40,9 @@ __all__ = [
     "Controller",
     "ControllerState",
     "LiteralAdaptiveSaturatedController",
+    "MPCController",
+    "MPCOracleController",
+    "OptimalController",
     "OracleController",
     "PDGravityController",
     "PIDAntiWindupController",

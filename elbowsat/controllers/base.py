@@ -17,6 +17,7 @@ from elbowsat.saturation import saturate
 
 if TYPE_CHECKING:
     from elbowsat.plant import Plant
+    from elbowsat.trajectories.base import Trajectory
 
 __all__ = ["Controller", "ControllerState"]
 
@@ -139,6 +140,20 @@ class Controller(ABC):
 
     def describe(self) -> dict[str, Any]:
         """Settings recorded in the run's metadata."""
+        return {}
+
+    def prepare(self, trajectory: Trajectory, duration: float) -> None:
+        """Receive the desired motion and the run's length before a run (``simulate`` calls it).
+
+        The default ignores them; a predictive controller reads the trajectory's future.
+
+        Args:
+            trajectory: The desired motion.
+            duration: Simulated time in s.
+        """
+
+    def statistics(self) -> dict[str, Any]:
+        """Counters of the last run (solves, failed solves, compute), recorded in ``metrics.json``; default none."""
         return {}
 
     @property
