@@ -260,9 +260,8 @@ def _compare(args: argparse.Namespace) -> int:
             table.add_row(label, "–", *extra, "–", "–", "–", "–", f"failed: {row['error']}")
             continue
         if row["diverged"]:  # errors over a truncated run would mislead
-            table.add_row(
-                label, "–", *extra, "–", "–", "–", str(row["limit_violations"]), f"diverged {row['diverged_at_s']:.3f} s"
-            )
+            diverged = f"diverged {row['diverged_at_s']:.3f} s"
+            table.add_row(label, "–", *extra, "–", "–", "–", str(row["limit_violations"]), diverged)
             continue
         if ratio:
             extra = (f"{row['rms_ratio_to_optimal']:.2f}",)

@@ -151,6 +151,7 @@ class Controller(ABC):
             trajectory: The desired motion.
             duration: Simulated time in s.
         """
+        return None
 
     def statistics(self) -> dict[str, Any]:
         """Counters of the last run (solves, failed solves, compute), recorded in ``metrics.json``; default none."""

@@ -1,4 +1,6 @@
-r"""Model-predictive control with the torque box as a hard constraint (``mpc``), and its reference on the true plant (``mpc-oracle``).
+r"""Model-predictive control with the torque box as a hard constraint (``mpc``), and ``mpc-oracle``.
+
+``mpc-oracle`` is the same controller on the true plant, a reference.
 
 Every ``1/solve_rate`` seconds the controller solves the box-constrained tracking problem of
 :mod:`elbowsat.controllers.ocp` over the ``horizon`` from the measured state, with the references
@@ -99,7 +101,7 @@ class MPCOptions:
             raise InvalidGainError(f"max_iterations must be a positive integer, got {iterations!r}")
         if self.integrator not in INTEGRATORS:
             raise InvalidGainError(f"unknown integrator {self.integrator!r}: choose one of 'euler', 'rk4'")
-        self.cost  # validates the weights
+        _ = self.cost  # validates the weights
 
     @property
     def cost(self) -> TrackingCost:
@@ -109,7 +111,7 @@ class MPCOptions:
     @property
     def knots(self) -> int:
         """N = round(horizon / knot), at least 1."""
-        return max(int(round(self.horizon / self.knot)), 1)
+        return max(round(self.horizon / self.knot), 1)
 
     def periods_per_solve(self, dt: float) -> int:
         """Control periods between solves, (1/dt) / solve_rate.
@@ -118,7 +120,7 @@ class MPCOptions:
             InvalidGainError: If the solve rate does not divide the control rate 1/dt.
         """
         ratio = 1.0 / (dt * self.solve_rate)
-        count = int(round(ratio))
+        count = round(ratio)
         if count < 1 or abs(ratio - count) > 1e-6 * ratio:
             raise InvalidGainError(
                 f"solve_rate {self.solve_rate:g} Hz must divide the control rate {1.0 / dt:g} Hz"
@@ -143,7 +145,7 @@ class MPCController(Controller):
     """
 
     name = "mpc"
-    options = (
+    options: tuple[str, ...] = (
         "horizon", "knot", "solve_rate", "max_iterations", "integrator",
         "position", "velocity", "control", "terminal", "nominal_scale",
     )  # fmt: skip
@@ -161,7 +163,9 @@ class MPCController(Controller):
         super().__init__(model, dt=dt, torque_limit=torque_limit)
         self.settings = options if options is not None else MPCOptions()
         self.solve_every = self.settings.periods_per_solve(self.dt)
-        self.dynamics = dynamics_model if dynamics_model is not None else scaled_model(self.model, self.settings.nominal_scale)
+        self.dynamics = (
+            dynamics_model if dynamics_model is not None else scaled_model(self.model, self.settings.nominal_scale)
+        )
         self.input_scaling = broadcast(input_scaling, self.nv, "input_scaling")
         self.ocp = TrackingProblem(
             self.dynamics,
@@ -259,7 +263,12 @@ class MPCController(Controller):
         return references.copy(), np.clip(us, -self.ocp.bound, self.ocp.bound)
 
     def _replan(
-        self, t: float, x: NDArray[np.float64], q_d: NDArray[np.float64], v_d: NDArray[np.float64], a_d: NDArray[np.float64]
+        self,
+        t: float,
+        x: NDArray[np.float64],
+        q_d: NDArray[np.float64],
+        v_d: NDArray[np.float64],
+        a_d: NDArray[np.float64],
     ) -> None:
         """Solve from ``x`` at ``t``; a failure keeps the last good plan and is counted."""
         references, accelerations = self._references(t, q_d, v_d, a_d)

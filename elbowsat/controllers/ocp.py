@@ -82,7 +82,9 @@ def _matches_pinocchio(crocoddyl: ModuleType) -> bool:
     for i in range(2):
         placement = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.3 * i]))
         parent = model.addJoint(parent, pin.JointModelRY(), placement, f"j{i}")
-        model.appendBodyToJoint(parent, pin.Inertia(1.0 + i, np.array([0.0, 0.0, 0.15]), np.eye(3) * 0.01), pin.SE3.Identity())
+        model.appendBodyToJoint(
+            parent, pin.Inertia(1.0 + i, np.array([0.0, 0.0, 0.15]), np.eye(3) * 0.01), pin.SE3.Identity()
+        )
     x = np.array([0.3, -0.2, 0.1, 0.4])
     tau = np.array([1.0, -0.5])
     try:
@@ -188,7 +190,11 @@ class TrackingProblem:
             costs = croc.CostModelSum(self.state, self.nv)
             scale = cost.terminal if terminal else 1.0
             track = croc.ResidualModelState(self.state, x_rest, self.nv)
-            costs.addCost("state", croc.CostModelResidual(self.state, croc.ActivationModelWeightedQuad(scale * weights), track), 1.0)
+            costs.addCost(
+                "state",
+                croc.CostModelResidual(self.state, croc.ActivationModelWeightedQuad(scale * weights), track),
+                1.0,
+            )
             if not terminal and cost.control > 0:
                 gravity = croc.ResidualModelControlGrav(self.state, self.nv)
                 activation = croc.ActivationModelWeightedQuad(cost.control / bound**2)
@@ -221,21 +227,6 @@ class TrackingProblem:
         """Desired states x_d(t_j) of the knots, shape (N + 1, nq + nv)."""
         for action, x_ref in zip((*self.running, self.terminal), references, strict=True):
             action.differential.costs.costs["state"].cost.residual.reference = x_ref
-
-    def rollout(self, x0: NDArray[np.float64], policy: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """States and torques of the knot model from ``x0`` under ``policy(j, x) -> τ`` (clipped to the box).
-
-        A dynamically feasible initial guess for :meth:`solve` (``feasible=True``).
-        """
-        xs = np.empty((self.knots + 1, self.nq + self.nv))
-        us = np.empty((self.knots, self.nv))
-        xs[0] = x0
-        for j, action in enumerate(self.running):
-            us[j] = np.clip(policy(j, xs[j]), -self.bound, self.bound)
-            data = action.createData()
-            action.calc(data, xs[j], us[j])
-            xs[j + 1] = data.xnext
-        return xs, us
 
     def solve(
         self,
@@ -278,7 +269,7 @@ class TrackingProblem:
         """The knot index j ≤ N − 1 at time ``s`` [s] after the plan's start, and x̄(s) on the solved path."""
         last = plan.us.shape[0] - 1
         position = max(s, 0.0) / plan.step
-        j = min(int(math.floor(position)), last)
+        j = min(math.floor(position), last)
         alpha = min(position - j, 1.0)
         x_a, x_b = plan.xs[j], plan.xs[j + 1]
         if alpha == 0.0:

@@ -23,9 +23,13 @@ the knot model (explicit Euler at h = dt by default) and the plant (RK4 at dt, w
 them the open-loop torques drift on an unstable arm. The knots are at the control period because
 the torque is held over a knot: with h = 5 ms (RK4) the optimum's RMS on ``panda_binding`` was
 2.2 mrad, above the oracle's 0.87, as Panda's wrist (effective inertia 0.005 kg·m², ū = 3 N·m)
-drifts 1–2 mrad in 5 ms; at h = dt it is 0.07 mrad. The solve starts from the rollout of the
-oracle's law on the knot model (dynamically feasible), so it can only improve on it. It is a **reference** (``is_reference``): it knows
-the true plant and the whole future, and is left out of "best" claims.
+drifts 1–2 mrad in 5 ms; at h = dt it is 0.07 mrad. The solve starts on the references with the
+true inverse dynamics clipped to the box (infeasible; the solver closes the gaps): started from
+the rollout of the oracle's law instead, it had not converged after 200 iterations on
+``planar_elbow_binding`` (RMS 0.098 rad, not settled) where this start gives 0.096 rad, settled.
+
+It is a **reference** (``is_reference``): it knows the true plant and the whole future, and is
+left out of "best" claims.
 """
 
 from __future__ import annotations
@@ -97,7 +101,7 @@ class OptimalOptions:
             raise InvalidGainError(f"max_iterations must be a positive integer, got {iterations!r}")
         if self.integrator not in INTEGRATORS:
             raise InvalidGainError(f"unknown integrator {self.integrator!r}: choose one of 'euler', 'rk4'")
-        self.cost  # validates the weights
+        _ = self.cost  # validates the weights
 
     @property
     def cost(self) -> TrackingCost:
@@ -216,7 +220,7 @@ class OptimalController(Controller):
         return min(self.duration, float(td) + self.settings.settle)
 
     def _solve(self, x0: NDArray[np.float64]) -> None:
-        """The one solve over [0, span] from ``x0``, started from the oracle's rollout."""
+        """The one solve over [0, span] from ``x0``, started on the references with clipped inverse dynamics."""
         if self.trajectory is None or self.duration is None:
             raise ScenarioError("optimal needs the trajectory and the duration: run it with simulate() or a scenario")
         h = self.settings.knot if self.settings.knot is not None else self.dt
@@ -233,29 +237,14 @@ class OptimalController(Controller):
         refs = [self.trajectory(j * h) for j in range(knots + 1)]
         xs_ref = np.array([np.concatenate([r.q, r.v]) for r in refs])
         self.ocp.set_references(xs_ref)
+        data = self.dynamics.createData()
+        us = np.array([pin.rnea(self.dynamics, data, r.q, r.v, r.a) for r in refs[:-1]])
         tic = time.perf_counter()
-        xs, us = self.ocp.rollout(x0, self._guess_policy(refs))
-        self.plan, self.converged = self.ocp.solve(x0, xs, us, self.settings.max_iterations, feasible=True)
+        self.plan, self.converged = self.ocp.solve(
+            x0, xs_ref, np.clip(us, -self.ocp.bound, self.ocp.bound), self.settings.max_iterations
+        )
         self.solve_seconds = time.perf_counter() - tic
         self.iterations = int(self.ocp.solver.iter)
-
-    def _guess_policy(self, refs: list[Any]) -> Any:
-        r"""The initial guess: computed torque on the true model at the knots, clipped to the box.
-
-        τ_j = RNEA(q_j, q̇_j, q̈_d − K_d ṗ − K_p p) with ω_n = 10 rad/s (the ``oracle``'s law): the
-        solve starts from what the oracle does and can only lower the cost from there.
-        """
-        data = self.dynamics.createData()
-        nq, omega = self.model.nq, 10.0
-
-        def policy(j: int, x: NDArray[np.float64]) -> NDArray[np.float64]:
-            ref = refs[j]
-            q, v = x[:nq], x[nq:]
-            p = np.asarray(pin.difference(self.dynamics, ref.q, q))
-            a = ref.a - 2.0 * omega * (v - ref.v) - omega**2 * p
-            return np.asarray(pin.rnea(self.dynamics, data, q, v, a))
-
-        return policy
 
     def statistics(self) -> dict[str, Any]:
         """Knots, iterations, whether it converged and the solve's time in s."""

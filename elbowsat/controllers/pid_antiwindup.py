@@ -98,7 +98,9 @@ class PIDGains:
                 raise InvalidGainError(f"{name} must be positive, got {value}")
             object.__setattr__(self, name, value)
         if self.sampling >= 2.0:
-            raise InvalidGainError(f"sampling (Δt·K_d/m) must be below 2 for a stable sampled loop, got {self.sampling}")
+            raise InvalidGainError(
+                f"sampling (Δt·K_d/m) must be below 2 for a stable sampled loop, got {self.sampling}"
+            )
         if self.anti_windup not in ANTI_WINDUP:
             choices = ", ".join(repr(k) for k in ANTI_WINDUP)
             raise InvalidGainError(f"unknown anti_windup {self.anti_windup!r}: choose one of {choices}")
@@ -183,7 +185,9 @@ class PIDAntiWindupController(Controller):
         self.integral = self.integral + self.dt * self.integral_rate(p, v_req, u)
         return u
 
-    def integral_rate(self, p: NDArray[np.float64], v_req: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.float64]:
+    def integral_rate(
+        self, p: NDArray[np.float64], v_req: NDArray[np.float64], u: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         r"""İ in N·m/s for error ``p`` [rad], required ``v_req`` and applied ``u`` [N·m], shape (nv,).
 
         Back-calculation: İ = −K_i p + (u − v)/T_t. Conditional: İ_i = −K_i p_i unless joint i is
