@@ -4,7 +4,10 @@ Run from the repository root:
 
     python docs/make_results.py
 
-It runs ``elbowsat compare`` on each scenario of :data:`SCENARIOS` (all controllers, in parallel),
+It runs ``elbowsat compare`` on each scenario of :data:`SCENARIOS` (all controllers, in parallel:
+the paper's, the adaptive and model-based baselines, ``pid-antiwindup``, ``mpc``, and the
+references ``oracle``, ``mpc-oracle`` and the offline optimum ``optimal``, whose RMS is the
+column "RMS/opt." divides by; ``mpc``, ``mpc-oracle`` and ``optimal`` need ``elbowsat[mpc]``),
 copies the overlay figures into ``docs/figures/results/`` and rewrites the part of
 ``docs/results.md`` between the ``results:begin`` and ``results:end`` markers. The discussion
 outside the markers is written by hand and kept.
@@ -38,13 +41,15 @@ DOCS = Path(__file__).resolve().parent
 def _row(row: dict) -> str:
     name = f"{row['controller']} (reference)" if row.get("reference") else row["controller"]
     if "error" in row:
-        return f"| {name} | – | – | – | – | – | – | failed: {row['error']} |"
+        return f"| {name} | – | – | – | – | – | – | – | failed: {row['error']} |"
     if row["diverged"]:  # metrics over a truncated run would mislead
-        return f"| {name} | – | – | – | – | {row['limit_violations']} | – | diverged at {row['diverged_at_s']:.3f} s |"
+        stop = f"diverged at {row['diverged_at_s']:.3f} s"
+        return f"| {name} | – | – | – | – | – | {row['limit_violations']} | – | {stop} |"
     status = "ok"
     error = "–" if row.get("parameter_error") is None else f"{row['parameter_error']:.2f}"
+    ratio = "–" if row.get("rms_ratio_to_optimal") is None else f"{row['rms_ratio_to_optimal']:.2f}"
     return (
-        f"| {name} | {row['rms_tracking_error']:.3g} | {row['max_tracking_error']:.3g} | "
+        f"| {name} | {row['rms_tracking_error']:.3g} | {ratio} | {row['max_tracking_error']:.3g} | "
         f"{row['final_tracking_error']:.3g} | {row['saturated_time_s']:.3f} | {row['limit_violations']} | "
         f"{error} | {status} |"
     )
@@ -85,9 +90,9 @@ def main() -> None:
             paths = save_comparison_figures(result.results(), Path(tmp) / name, dpi=90)
             lines += [f"### {title}", "", f"Scenario `{name}` (`elbowsat compare {name}`).", ""]
             lines += [
-                "| controller | RMS ‖p‖ [rad] | max ‖p‖ [rad] | final ‖p‖ [rad] | saturated [s] |"
+                "| controller | RMS ‖p‖ [rad] | RMS/opt. | max ‖p‖ [rad] | final ‖p‖ [rad] | saturated [s] |"
                 " violations | ‖θ̂−θ‖/‖θ‖ | status |",
-                "|---|---:|---:|---:|---:|---:|---:|---|",
+                "|---|---:|---:|---:|---:|---:|---:|---:|---|",
             ]
             lines += [_row(row) for row in result.rows]
             lines += [""] + [f"- {fact}" for fact in _facts(result.rows)] + [""]
