@@ -224,10 +224,13 @@ def _compare(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, Progress, TextColumn
     from rich.table import Table
 
-    from elbowsat.compare import compare, parse_controllers
+    from elbowsat.compare import compare, default_controllers, parse_controllers
     from elbowsat.scenario import load_comparison_scenario
 
     names = parse_controllers(args.controllers)
+    if args.controllers is None:  # say which controllers the default list leaves out, and why
+        for name, reason in default_controllers()[1].items():
+            print(f"elbowsat: warning: {name} left out: {reason}", file=sys.stderr)
     scenario = load_comparison_scenario(args.scenario, robot=args.robot)
     out = args.out if args.out is not None else _fresh_folder(scenario.robot, "compare")
     with Progress(

@@ -24,7 +24,15 @@ from elbowsat.io import write_json
 from elbowsat.result import SimulationResult, load_result
 from elbowsat.scenario import Scenario, versions
 
-__all__ = ["COMPARISON_FILE", "OPTIMUM", "ComparisonResult", "add_optimum_ratios", "compare", "parse_controllers"]
+__all__ = [
+    "COMPARISON_FILE",
+    "OPTIMUM",
+    "ComparisonResult",
+    "add_optimum_ratios",
+    "compare",
+    "default_controllers",
+    "parse_controllers",
+]
 
 COMPARISON_FILE = "comparison.json"
 
@@ -55,14 +63,30 @@ class ComparisonResult:
         }
 
 
+def default_controllers() -> tuple[list[str], dict[str, str]]:
+    """Every registered controller that can run here, and those left out with the reason.
+
+    A controller whose optional extra is missing (``Controller.missing_extra``) is left out of the
+    default list; named explicitly, it runs and its row records the one-line error.
+    """
+    names, left_out = [], {}
+    for name, cls in CONTROLLERS.items():
+        reason = cls.missing_extra()
+        if reason is None:
+            names.append(name)
+        else:
+            left_out[name] = reason
+    return names, left_out
+
+
 def parse_controllers(text: str | None) -> list[str]:
-    """Controller names from a comma-separated list; ``None`` means all of them.
+    """Controller names from a comma-separated list; ``None`` means all that can run here.
 
     Raises:
         ScenarioError: On an empty list or an unknown name (the message lists the valid ones).
     """
     if text is None:
-        return list(CONTROLLERS)
+        return default_controllers()[0]
     names = [name.strip() for name in text.split(",") if name.strip()]
     if not names:
         raise ScenarioError(
@@ -133,7 +157,8 @@ def compare(
 
     Args:
         scenario: The scenario; its ``controller`` key is replaced by each name in turn.
-        controllers: Names (default: all of :data:`~elbowsat.controllers.CONTROLLERS`).
+        controllers: Names (default: all of :data:`~elbowsat.controllers.CONTROLLERS` that can run
+            here, see :func:`default_controllers`).
         out: Output folder: ``<controller>/metrics.json``, ``<controller>/run.npz`` and
             ``comparison.json``.
         workers: Worker processes (default: the number of CPUs, at most one per controller).
@@ -142,7 +167,7 @@ def compare(
     Returns:
         The :class:`ComparisonResult`.
     """
-    names = list(controllers) if controllers is not None else list(CONTROLLERS)
+    names = list(controllers) if controllers is not None else default_controllers()[0]
     if not names:
         raise ScenarioError("no controller to compare")
     scenario.build()  # fail early, before any worker, on a bad scenario

@@ -15,7 +15,7 @@ import pytest
 
 import elbowsat
 from elbowsat.cli import main
-from elbowsat.compare import add_optimum_ratios
+from elbowsat.compare import add_optimum_ratios, default_controllers, parse_controllers
 from elbowsat.controllers import CONTROLLERS, ocp
 from elbowsat.controllers.mpc import MPCController, MPCOptions, MPCOracleController
 from elbowsat.controllers.optimal import OptimalController, OptimalOptions
@@ -60,6 +60,14 @@ def test_missing_crocoddyl_from_the_cli_exits_2(no_crocoddyl, tmp_path, monkeypa
     lines = [line for line in err.splitlines() if line.strip()]
     assert code == 2 and len(lines) == 1 and "Traceback" not in err, err
     assert "pip install 'elbowsat[mpc]'" in lines[0]
+
+
+def test_compare_leaves_them_out_of_its_default_list_without_crocoddyl(no_crocoddyl):
+    names, left_out = default_controllers()
+    assert {"mpc", "mpc-oracle", "optimal"} == set(left_out)
+    assert "pip install 'elbowsat[mpc]'" in left_out["mpc"]
+    assert parse_controllers(None) == names and "pid-antiwindup" in names
+    assert parse_controllers("proposed,mpc") == ["proposed", "mpc"]  # named, it runs (and fails in its row)
 
 
 def test_a_crocoddyl_for_another_pinocchio_is_refused(monkeypatch):

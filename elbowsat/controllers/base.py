@@ -153,6 +153,11 @@ class Controller(ABC):
         """
         return None
 
+    @classmethod
+    def missing_extra(cls) -> str | None:
+        """Why the controller cannot run here (an optional extra missing, in one line), or None."""
+        return None
+
     def statistics(self) -> dict[str, Any]:
         """Counters of the last run (solves, failed solves, compute), recorded in ``metrics.json``; default none."""
         return {}

@@ -45,7 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import broadcast, gain_values
-from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem
+from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem
 from elbowsat.exceptions import InvalidGainError, ScenarioError
 from elbowsat.inertial import scaled_model
 from elbowsat.robots import Robot
@@ -183,6 +183,11 @@ class MPCController(Controller):
     def _settings(cls, robot: Robot, options: dict[str, Any], plant: Plant | None) -> dict[str, Any]:
         """The ``[controller]`` keys as :class:`MPCOptions`."""
         return {"options": MPCOptions(**options)}
+
+    @classmethod
+    def missing_extra(cls) -> str | None:
+        """The reason Crocoddyl cannot be used here, or None."""
+        return crocoddyl_problem()
 
     def prepare(self, trajectory: Trajectory, duration: float) -> None:
         """Take the desired trajectory, whose future the horizon reads."""

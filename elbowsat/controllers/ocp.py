@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from elbowsat.controllers.gains import gain_values
 from elbowsat.exceptions import InvalidGainError, MissingExtraError
 
-__all__ = ["INTEGRATORS", "Plan", "TrackingCost", "TrackingProblem", "import_crocoddyl"]
+__all__ = ["INTEGRATORS", "Plan", "TrackingCost", "TrackingProblem", "crocoddyl_problem", "import_crocoddyl"]
 
 #: Integrators of the knots: name → Crocoddyl's integrated action model.
 INTEGRATORS = ("euler", "rk4")
@@ -73,6 +73,15 @@ def import_crocoddyl() -> ModuleType:
         )
     _CHECKED.append(crocoddyl)
     return crocoddyl
+
+
+def crocoddyl_problem() -> str | None:
+    """The one-line reason Crocoddyl cannot be used here (missing or mismatched), or None."""
+    try:
+        import_crocoddyl()
+    except MissingExtraError as exc:
+        return str(exc)
+    return None
 
 
 def _matches_pinocchio(crocoddyl: ModuleType) -> bool:

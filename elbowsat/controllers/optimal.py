@@ -45,7 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import broadcast, gain_values
-from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem
+from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem
 from elbowsat.exceptions import InvalidGainError, ScenarioError
 from elbowsat.robots import Robot
 
@@ -172,6 +172,11 @@ class OptimalController(Controller):
             "dynamics_model": plant.model,
             "input_scaling": plant.input_scaling,
         }
+
+    @classmethod
+    def missing_extra(cls) -> str | None:
+        """The reason Crocoddyl cannot be used here, or None."""
+        return crocoddyl_problem()
 
     def prepare(self, trajectory: Trajectory, duration: float) -> None:
         """Take the trajectory and the run's length; the solve runs at the first sample."""
