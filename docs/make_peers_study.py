@@ -49,40 +49,39 @@ ARM_CONTROLLERS = (*BUILDABLE, "oracle", "mpc-oracle", "optimal")
 
 
 class _Timed:
-    """Wraps a controller's ``update`` to add up its time (the plant's step is not counted)."""
+    """Wraps a controller's ``update`` to add up its time, and that of one ``pinocchio.rnea`` after each.
 
-    def __init__(self, controller: Any) -> None:
-        self.seconds, self.calls = 0.0, 0
+    Timing both in the same instants makes their ratio robust to the machine's load, which changes
+    during a run; the plant's step is not counted.
+    """
+
+    def __init__(self, controller: Any, model: pin.Model) -> None:
+        self.seconds, self.rnea_seconds, self.calls = 0.0, 0.0, 0
         inner = controller.update
+        data = model.createData()
+        q, zero = pin.neutral(model), np.zeros(model.nv)
 
         def update(*args: Any) -> Any:
             tic = time.perf_counter()
             out = inner(*args)
-            self.seconds += time.perf_counter() - tic
+            toc = time.perf_counter()
+            pin.rnea(model, data, q, zero, zero)
+            self.rnea_seconds += time.perf_counter() - toc
+            self.seconds += toc - tic
             self.calls += 1
             return out
 
         controller.update = update
 
 
-def _rnea_seconds(model: pin.Model) -> float:
-    data = model.createData()
-    q, v = pin.neutral(model), np.zeros(model.nv)
-    count = 2000
-    tic = time.perf_counter()
-    for _ in range(count):
-        pin.rnea(model, data, q, v, v)
-    return (time.perf_counter() - tic) / count
-
-
 def _job(data: dict[str, Any], name: str) -> dict[str, Any]:
     scenario = Scenario.from_dict(data, controller=name)
     setup = scenario.build()
-    timer = _Timed(setup.controller)
+    timer = _Timed(setup.controller, setup.robot.model)
     result = scenario.run(setup=setup)
     row = result.metrics()
     row["ms_per_sample"] = 1e3 * timer.seconds / max(timer.calls, 1)
-    row["rnea_us"] = 1e6 * _rnea_seconds(setup.robot.model)
+    row["rnea_ratio"] = timer.seconds / max(timer.rnea_seconds, 1e-12)
     return row
 
 
@@ -153,10 +152,14 @@ def main() -> None:
         "",
         "RMS ‖p‖ in rad (× the optimum's); final ‖p‖ in rad; samples with a violation of the bound.",
         "",
-        "| scenario | controller | RMS [rad] | × optimum | final ‖p‖ [rad] | violations | status |",
-        "|---|---|---:|---:|---:|---:|---|",
     ]
     for scenario in ARMS:
+        lines += [
+            f"`{scenario}`:",
+            "",
+            "| controller | RMS [rad] | × optimum | final ‖p‖ [rad] | violations | status |",
+            "|---|---:|---:|---:|---:|---|",
+        ]
         cells = {name: rows[("arm", scenario, name)] for name in ARM_CONTROLLERS}
         bound = cells["optimal"]["rms_tracking_error"]
         for name in ARM_CONTROLLERS:
@@ -164,14 +167,14 @@ def main() -> None:
             label = f"{name} (reference)" if name in ("oracle", "mpc-oracle", "optimal") else name
             rms = row["rms_tracking_error"]
             lines.append(
-                f"| `{scenario}` | {label} | {_f(rms)} | {rms / bound:.2f} |"
+                f"| {label} | {_f(rms)} | {rms / bound:.2f} |"
                 f" {_f(row['final_tracking_error'])} | {row['limit_violations']} | {row['status']} |"
             )
         mpc_oracle, oracle = cells["mpc-oracle"]["rms_tracking_error"], cells["oracle"]["rms_tracking_error"]
         lowest = min(cells[n]["rms_tracking_error"] for n in ARM_CONTROLLERS if n != "optimal")
         lines += [
             "",
-            f"- `{scenario}`: mpc-oracle / oracle = {mpc_oracle / oracle:.2f};"
+            f"- mpc-oracle / oracle = {mpc_oracle / oracle:.2f};"
             f" optimum ≤ every controller: {'yes' if bound <= lowest else 'no'}.",
             "",
         ]
@@ -179,8 +182,9 @@ def main() -> None:
         "### The price: compute per sample",
         "",
         "The controller's own `update` per 1 ms sample, averaged over the run (plant excluded), and as a",
-        "multiple of one `pinocchio.rnea` call on the same robot in the same process. For the MPC: solves",
-        "at 100 Hz, the mean and worst ms per solve, the mean solver iterations, and the failed solves.",
+        "multiple of one `pinocchio.rnea` call on the same robot timed after each `update` in the same",
+        "process (the ratio is robust to the machine's load; the milliseconds are not). For the MPC:",
+        "solves at 100 Hz, the mean and worst ms per solve, the mean solver iterations, the failed solves.",
         "",
         "| scenario | controller | ms / sample | × rnea | ms / solve (mean, max) | iterations / solve | failed |",
         "|---|---|---:|---:|---:|---:|---:|",
@@ -189,7 +193,7 @@ def main() -> None:
         for name in ARM_CONTROLLERS:
             row = rows[("arm", scenario, name)]
             stats = row.get("controller_statistics") or {}
-            ratio = 1e3 * row["ms_per_sample"] / row["rnea_us"]
+            ratio = row["rnea_ratio"]
             if "ms_per_solve" in stats:
                 solve = f"{stats['ms_per_solve']:.2f}, {stats['max_ms_per_solve']:.1f}"
                 extra = f"{stats['iterations_per_solve']:.2f} | {stats['failed_solves']}"
