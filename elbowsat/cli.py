@@ -311,13 +311,16 @@ def _compare(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     from elbowsat._signals import StopOnSignal
-    from elbowsat.compare import compare, parse_controllers, scenario_label
+    from elbowsat.compare import compare, default_controllers, parse_controllers, scenario_label
     from elbowsat.io import RunFolder
     from elbowsat.scenario import load_comparison_scenario
 
     names = parse_controllers(args.controllers)
     if args.workers is not None and args.workers < 1:
         raise OptionError(f"--workers must be a positive integer, got {args.workers}: give 1 or more, or leave it out")
+    if args.controllers is None:  # say which controllers the default list leaves out, and why
+        for name, reason in default_controllers()[1].items():
+            print(f"elbowsat: warning: {name} left out: {reason}", file=sys.stderr)
     scenario = load_comparison_scenario(args.scenario, robot=args.robot)
     scenario_name = scenario_label(args.scenario, args.robot)
     out = args.out if args.out is not None else _fresh_folder(scenario.robot, "compare")
@@ -345,28 +348,33 @@ def _compare(args: argparse.Namespace) -> int:
                 print(f"elbowsat: warning: figures skipped ({exc})", file=sys.stderr)
         folder.commit()
     table = Table(title=f"scenario {scenario_name} · {Path(scenario.robot).stem} (‖p‖ in rad)")
-    for column in ("controller", "RMS", "max", "final", "sat. [s]", "viol.", "status"):  # sat.: time at a bound
+    ratio = any("rms_ratio_to_optimal" in row for row in result.rows)  # the optimum ran: RMS ÷ its RMS
+    columns = ("controller", "RMS", *(("RMS/opt.",) if ratio else ()), "max", "final", "sat. [s]", "viol.", "status")
+    for column in columns:  # sat.: time at a bound
         table.add_column(
             escape(column), justify="left" if column in ("controller", "status") else "right", no_wrap=True
         )
     for row in result.rows:
         label = f"{row['controller']} (ref.)" if row.get("reference") else row["controller"]
+        extra = ("–",) if ratio else ()
         if "error" in row:
-            table.add_row(label, "–", "–", "–", "–", "–", f"failed: {row['error']}")
+            table.add_row(label, "–", *extra, "–", "–", "–", "–", f"failed: {row['error']}")
             continue
         if row.get("interrupted"):
             table.add_row(
-                label, "–", "–", "–", "–", str(row["limit_violations"]), f"interrupted {row['duration']:.3f} s"
+                label, "–", *extra, "–", "–", "–", str(row["limit_violations"]), f"interrupted {row['duration']:.3f} s"
             )
             continue
         if row["diverged"]:  # errors over a truncated run would mislead
-            table.add_row(
-                label, "–", "–", "–", "–", str(row["limit_violations"]), f"diverged {row['diverged_at_s']:.3f} s"
-            )
+            diverged = f"diverged {row['diverged_at_s']:.3f} s"
+            table.add_row(label, "–", *extra, "–", "–", "–", str(row["limit_violations"]), diverged)
             continue
+        if ratio:
+            extra = (f"{row['rms_ratio_to_optimal']:.2f}",)
         table.add_row(
             label,
             f"{row['rms_tracking_error']:.3g}",
+            *extra,
             f"{row['max_tracking_error']:.3g}",
             f"{row['final_tracking_error']:.3g}",
             f"{row['saturated_time_s']:.3f}",

@@ -26,9 +26,21 @@ from elbowsat.io import write_json
 from elbowsat.result import SimulationResult, load_result
 from elbowsat.scenario import Scenario, versions
 
-__all__ = ["COMPARISON_FILE", "ComparisonResult", "compare", "parse_controllers", "scenario_label"]
+__all__ = [
+    "COMPARISON_FILE",
+    "OPTIMUM",
+    "ComparisonResult",
+    "add_optimum_ratios",
+    "compare",
+    "default_controllers",
+    "parse_controllers",
+    "scenario_label",
+]
 
 COMPARISON_FILE = "comparison.json"
+
+#: The controller whose RMS is the scenario's lower bound (the offline optimum on the true plant).
+OPTIMUM = "optimal"
 
 
 @dataclass(frozen=True)
@@ -56,14 +68,30 @@ class ComparisonResult:
         }
 
 
+def default_controllers() -> tuple[list[str], dict[str, str]]:
+    """Every registered controller that can run here, and those left out with the reason.
+
+    A controller whose optional extra is missing (``Controller.missing_extra``) is left out of the
+    default list; named explicitly, it runs and its row records the one-line error.
+    """
+    names, left_out = [], {}
+    for name, cls in CONTROLLERS.items():
+        reason = cls.missing_extra()
+        if reason is None:
+            names.append(name)
+        else:
+            left_out[name] = reason
+    return names, left_out
+
+
 def parse_controllers(text: str | None) -> list[str]:
-    """Controller names from a comma-separated list; ``None`` means all of them.
+    """Controller names from a comma-separated list; ``None`` means all that can run here.
 
     Raises:
         ScenarioError: On an empty list or an unknown name (the message lists the valid ones).
     """
     if text is None:
-        return list(CONTROLLERS)
+        return default_controllers()[0]
     names = [name.strip() for name in text.split(",") if name.strip()]
     if not names:
         raise ScenarioError(
@@ -129,6 +157,24 @@ def _run_one(data: dict[str, Any], name: str, out: str, queue: Any) -> dict[str,
             queue.put((name, -1, -1))
 
 
+def add_optimum_ratios(rows: list[dict[str, Any]]) -> float | None:
+    """Add ``rms_ratio_to_optimal`` (RMS / RMS of ``optimal``) to every completed row, in place.
+
+    Nothing is added when ``optimal`` is not among the rows, failed or diverged.
+
+    Returns:
+        The optimum's RMS ‖p‖ in rad, or None.
+    """
+    done = [row for row in rows if "error" not in row and not row.get("diverged")]
+    optimum = next((row for row in done if row["controller"] == OPTIMUM), None)
+    if optimum is None or not optimum["rms_tracking_error"] > 0:
+        return None
+    bound = float(optimum["rms_tracking_error"])
+    for row in done:
+        row["rms_ratio_to_optimal"] = float(row["rms_tracking_error"]) / bound
+    return bound
+
+
 def compare(
     scenario: Scenario,
     controllers: Sequence[str] | None = None,
@@ -143,7 +189,8 @@ def compare(
 
     Args:
         scenario: The scenario; its ``controller`` key is replaced by each name in turn.
-        controllers: Names (default: all of :data:`~elbowsat.controllers.CONTROLLERS`).
+        controllers: Names (default: all of :data:`~elbowsat.controllers.CONTROLLERS` that can run
+            here, see :func:`default_controllers`).
         out: Output folder: ``<controller>/metrics.json``, ``<controller>/run.npz`` and
             ``comparison.json``.
         workers: Worker processes, ≥ 1 (default: the number of CPUs, at most one per controller).
@@ -158,7 +205,7 @@ def compare(
     Raises:
         OptionError: If ``workers`` is not a positive integer.
     """
-    names = list(controllers) if controllers is not None else list(CONTROLLERS)
+    names = list(controllers) if controllers is not None else default_controllers()[0]
     if not names:
         raise ScenarioError("no controller to compare")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
@@ -197,6 +244,7 @@ def compare(
                     done, _ = wait([jobs[name] for name in pending], timeout=0.2, return_when=FIRST_COMPLETED)
                     pending -= {name for name in pending if jobs[name] in done}
             rows = [jobs[name].result() for name in names]
+        add_optimum_ratios(rows)
     finally:
         if manager is not None:
             manager.shutdown()

@@ -124,7 +124,8 @@ class SimulationResult:
         which some commanded |u_i| exceeded ū_i; ``saturated_fraction`` is, per joint, the
         fraction of samples with |u_i| at its bound, and ``saturated_time_s`` the time with some
         joint at its bound. ``parameter_error`` is ‖θ̂(T) − θ‖/‖θ‖ against the true plant's
-        parameters (payload included) for adaptive controllers, else None.
+        parameters (payload included) for adaptive controllers, else None. A controller that keeps
+        counters (the MPC's solves and failed solves) adds ``controller_statistics``.
         """
         p = self.series["p"]
         u = self.series["u"]
@@ -142,7 +143,7 @@ class SimulationResult:
         else:
             fraction = at_bound.mean(axis=0).tolist() if steps else []
             saturated_time = (at_bound.any(axis=1).sum() * dt).item() if steps else 0.0
-        return {
+        metrics = {
             "robot": self.meta.get("robot"),
             "controller": self.meta.get("controller"),
             "steps": steps,
@@ -167,6 +168,9 @@ class SimulationResult:
             "interrupted_at_s": self.meta.get("interrupted_at_s"),
             "log_every": int(self.meta.get("log_every", 1)),
         }
+        if "controller_statistics" in self.meta:
+            metrics["controller_statistics"] = self.meta["controller_statistics"]
+        return metrics
 
     def _parameter_error(self) -> float | None:
         """‖θ̂(T) − θ‖ / ‖θ‖ against the plant's true parameters, where both are known."""

@@ -162,6 +162,7 @@ def simulate(
     sensor = plant.sensor
     sensor.reset(dt)
     delay_line = DelayLine(plant.delay, model.nv)
+    controller.prepare(trajectory, duration)
 
     nq, nv = model.nq, model.nv
     n_theta = int(controller.state.theta_hat.size)
@@ -273,6 +274,9 @@ def simulate(
         "interrupted_at_step": done if interrupted else None,
         "interrupted_at_s": done * dt if interrupted else None,
     }
+    statistics = controller.statistics()
+    if statistics:
+        info["controller_statistics"] = statistics
     if meta:
         info.update(meta)
     if progress is not None and not interrupted:

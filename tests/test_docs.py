@@ -31,6 +31,7 @@ DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 #: Python blocks not run here, by (file name, first line), with the reason.
 NOT_RUN = {
     ("replay.md", "import elbowsat"): "needs a run folder and starts a meshcat server (tests/test_replay.py)",
+    ("sweep.md", "from elbowsat.sweep import load_sweep, load_table, run_sweep"): "runs a whole sweep (tests/test_sweep.py)",
 }
 
 
@@ -87,6 +88,11 @@ def test_toml_blocks_are_scenarios(block, workdir, monkeypatch):
             scenario_module._parse_toml(text, "both.toml")
         return
     data = scenario_module._parse_toml(text, path.name)
+    if "base" in data:  # a sweep file (docs/sweep.md): tests/test_sweep.py checks those
+        from elbowsat.sweep import load_sweep
+
+        load_sweep(data)
+        return
     if data.get("robot") == "path/to/arm.urdf":  # the placeholder: the three-link example has 3 joints
         data["robot"] = "examples/three_link.urdf"
     elbowsat.Scenario.from_dict(data).build()

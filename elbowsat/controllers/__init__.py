@@ -5,8 +5,11 @@ from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.computed_torque import ComputedTorqueController
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
 from elbowsat.controllers.literal import LiteralAdaptiveSaturatedController
+from elbowsat.controllers.mpc import MPCController, MPCOracleController
+from elbowsat.controllers.optimal import OptimalController
 from elbowsat.controllers.oracle import OracleController
 from elbowsat.controllers.pd_gravity import PDGravityController
+from elbowsat.controllers.pid_antiwindup import PIDAntiWindupController
 from elbowsat.controllers.sadegh_horowitz import SadeghHorowitzController
 from elbowsat.controllers.slotine_li import SlotineLiController
 
@@ -22,6 +25,10 @@ CONTROLLERS: dict[str, type[Controller]] = {
         PDGravityController,
         OracleController,
         LiteralAdaptiveSaturatedController,
+        PIDAntiWindupController,
+        MPCController,
+        MPCOracleController,
+        OptimalController,
     )
 }
 
@@ -33,8 +40,12 @@ __all__ = [
     "Controller",
     "ControllerState",
     "LiteralAdaptiveSaturatedController",
+    "MPCController",
+    "MPCOracleController",
+    "OptimalController",
     "OracleController",
     "PDGravityController",
+    "PIDAntiWindupController",
     "SadeghHorowitzController",
     "SlotineLiController",
 ]
