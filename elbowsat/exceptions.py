@@ -45,3 +45,11 @@ class TrajectoryError(ElbowsatError, ValueError):
 
 class ReplayError(ElbowsatError, ValueError):
     """A replay cannot be made: the input is not a run or a comparison, or its robot cannot be loaded."""
+
+
+class MissingExtraError(ElbowsatError, ImportError):
+    """An optional extra is needed but not installed; the message names ``pip install 'elbowsat[EXTRA]'``."""
+
+
+class KernelError(ElbowsatError, ValueError):
+    """An unknown compute kernel was asked for (``kernel=`` or the ``ELBOWSAT_KERNEL`` variable)."""

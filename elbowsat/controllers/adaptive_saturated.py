@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import fields
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -48,6 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
+from elbowsat.controllers.kernels import resolve_kernel
 from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.inertial import scaled_model
 from elbowsat.model_reference import ModelReference, ReferenceMaps
@@ -55,11 +56,62 @@ from elbowsat.regressor import Regressor, make_regressor
 from elbowsat.robots import Robot
 from elbowsat.saturation import saturate
 
-__all__ = ["AdaptiveSaturatedController"]
+if TYPE_CHECKING:
+    from elbowsat.controllers.sample_kernel import CompiledSample
+
+__all__ = ["REST_TOLERANCE", "AdaptiveSaturatedController", "NextState", "back_at_rest"]
 
 #: Iterations and relative tolerance of the fixed-point solve of :meth:`AdaptiveSaturatedController._resolve_loop`.
 _MAX_ITERATIONS = 100
 _TOLERANCE = 1e-10
+
+#: ‖η‖ (rad/s) and ‖η̇‖ (rad/s²) below which, with δ = 0, the model reference (16) is back at rest.
+REST_TOLERANCE = 1e-15
+
+
+def back_at_rest(delta_is_zero: bool, eta_norm: float, eta_dot_norm: float) -> bool:
+    r"""Whether the model reference (16) is back at rest, so that the next samples take the shortcut.
+
+    This is the one place that decides it, for the numpy path and the compiled kernel alike (the
+    kernel compiles this very function). At rest means: no bound binds at this sample (δ = 0
+    exactly), and :math:`\|\eta_{k+1}\| \le \epsilon` and :math:`\|\dot\eta_k\| \le \epsilon` with
+    ε = :data:`REST_TOLERANCE`. Then η, η̇ and η̈ are set to 0, Φ of (24) is 0 from the next
+    sample on, and :meth:`AdaptiveSaturatedController._resolve_loop` skips (16) until the bounds bind
+    again. The torque changes by at most about ζ̂ b ‖Ψ0⁻¹‖ ‖B‖ ε, and θ̂ by Γ Yᵀ ε / λ over the decay
+    of rate λ of (16): far below 1e-12 of u on the shipped scenarios (``tests/test_sample_kernel.py``).
+
+    Args:
+        delta_is_zero: Whether δ of (17) is 0 at this sample.
+        eta_norm: ‖η‖ after the step of this sample, in rad/s.
+        eta_dot_norm: ‖η̇‖ of (16) at this sample, in rad/s².
+    """
+    return delta_is_zero and eta_norm <= REST_TOLERANCE and eta_dot_norm <= REST_TOLERANCE
+
+
+class NextState(NamedTuple):
+    """The controller's state one period later, as :meth:`AdaptiveSaturatedController.update` commits it.
+
+    Attributes:
+        eta: η of (16), in rad/s, shape (nv,).
+        eta_dot: η̇ of (16) at the sample just taken, shape (nv,).
+        eta_ddot: η̈ carried to the next sample, shape (nv,).
+        theta_hat: θ̂ of (27), shape (ℓ,).
+        zeta_hat: ζ̂ of (28), projected onto [0, ζ̄].
+        at_rest: Whether the model reference is at rest (η = η̇ = 0), see :func:`back_at_rest`.
+    """
+
+    eta: NDArray[np.float64]
+    eta_dot: NDArray[np.float64]
+    eta_ddot: NDArray[np.float64]
+    theta_hat: NDArray[np.float64]
+    zeta_hat: float
+    at_rest: bool
+
+    def is_finite(self) -> bool:
+        """Whether every entry is finite."""
+        return all(np.isfinite(x).all() for x in (self.eta, self.eta_dot, self.eta_ddot, self.theta_hat)) and (
+            math.isfinite(self.zeta_hat)
+        )
 
 
 class AdaptiveSaturatedController(Controller):
@@ -75,11 +127,18 @@ class AdaptiveSaturatedController(Controller):
             :class:`~elbowsat.regressor.Regressor`.
         nominal: Nominal model for D0 and C0; default: the model with its inertial parameters
             multiplied by ``gains.nominal_scale``.
+        kernel: ``"auto"``, ``"numba"`` or ``"numpy"`` (:mod:`elbowsat.controllers.kernels`); None
+            reads ``$ELBOWSAT_KERNEL`` (default ``"auto"``: numba when installed). Same torques either way.
 
     Raises:
         ShapeError: If a gain's length does not match the model or the regressor.
         InvalidGainError: If ``theta_hat0`` does not match the regressor.
+        KernelError: If ``kernel`` is not a known name.
+        MissingExtraError: If ``kernel="numba"`` and numba is not installed.
     """
+
+    #: Whether :mod:`elbowsat.controllers.sample_kernel` implements this class's law (``literal`` does not).
+    compiled_law = True
 
     name = "proposed"
     options = (*(f.name for f in fields(AdaptiveSaturatedGains)), "regressor")
@@ -94,7 +153,9 @@ class AdaptiveSaturatedController(Controller):
         gains: AdaptiveSaturatedGains | None = None,
         regressor: str | Regressor = "base",
         nominal: pin.Model | None = None,
+        kernel: str | None = None,
     ) -> None:
+        self._compiled: CompiledSample | None = None
         super().__init__(model, dt=dt, torque_limit=torque_limit)
         self.gains = gains if gains is not None else AdaptiveSaturatedGains.for_model(self.model)
         self.regressor = regressor if isinstance(regressor, Regressor) else make_regressor(self.model, regressor)
@@ -109,6 +170,27 @@ class AdaptiveSaturatedController(Controller):
         self.nominal = nominal if nominal is not None else scaled_model(self.model, self.gains.nominal_scale)
         self.model_reference = ModelReference(self.nominal, self.K, self.Psi0)
         self.reset()
+        self.kernel = resolve_kernel(kernel) if self.compiled_law else "numpy"
+        if self.kernel == "numba":
+            from elbowsat.controllers.sample_kernel import CompiledSample  # imports numba
+
+            self._compiled = CompiledSample(self)
+            if type(self).update is AdaptiveSaturatedController.update:  # a subclass's own update() stays
+                self.update = self._compiled.update  # type: ignore[method-assign]  # one call less per sample
+
+    @property
+    def _last(self) -> ControllerState:  # type: ignore[override]
+        """The snapshot of the last sample; the compiled path leaves it pending until it is read."""
+        pending = self._pending
+        if pending is not None and self._compiled is not None:
+            self._snapshot = self._compiled.snapshot(*pending)
+            self._pending = None
+        return self._snapshot
+
+    @_last.setter
+    def _last(self, state: ControllerState) -> None:
+        self._snapshot = state
+        self._pending: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None
 
     def reset(self) -> None:
         """Restore η = η̇ = η̈ = 0, θ̂ = θ̂(0) and ζ̂ = ζ̂(0)."""
@@ -133,8 +215,12 @@ class AdaptiveSaturatedController(Controller):
     ) -> NDArray[np.float64]:
         """Torque u of (15) for this sample, then advance η, θ̂ and ζ̂ by ``dt``.
 
-        See :meth:`Controller.update` for the arguments.
+        The next state is computed first, checked, and only then committed: an input or a state
+        that is not finite raises :class:`~elbowsat.exceptions.NonFiniteError` and leaves the
+        controller as it was. See :meth:`Controller.update` for the arguments.
         """
+        if self._compiled is not None:  # the same law, compiled (elbowsat.controllers.sample_kernel)
+            return self._compiled.update(q, v, q_d, v_d, a_d)
         q, v, q_d, v_d, a_d = self._inputs(q, v, q_d, v_d, a_d)
         e = sliding_errors(self.tracking_error(q, q_d), v - v_d, v_d, a_d, self.Lambda)  # (4), (5), (7)
         r = e.r
@@ -144,9 +230,12 @@ class AdaptiveSaturatedController(Controller):
         if not np.isfinite(v_req).all():  # a non-finite input or state reaches v: nothing is advanced
             self._raise_non_finite(q, v, q_d, v_d, a_d)
         delta = u - v_req  # (17)
-        self.zeta_hat = min(self.zeta_hat, self._zeta_bar)  # the projection that v used
-        self._last = ControllerState(u, v_req, delta, self.eta, self.theta_hat, self.zeta_hat, Phi)
-        self._advance(q, v, z, Y, Phi, delta)
+        zeta_hat = min(self.zeta_hat, self._zeta_bar)  # the projection that v used
+        following = self._advance(q, v, z, Y, Phi, delta, zeta_hat)
+        if not following.is_finite():
+            self._raise_non_finite(q, v, q_d, v_d, a_d)
+        self._last = ControllerState(u, v_req, delta, self.eta, self.theta_hat, zeta_hat, Phi)
+        self.eta, self.eta_dot, self.eta_ddot, self.theta_hat, self.zeta_hat, self._reference_at_rest = following
         return u.copy()  # the snapshot keeps its own
 
     def control(
@@ -257,9 +346,11 @@ class AdaptiveSaturatedController(Controller):
         Y: NDArray[np.float64],
         Phi: float,
         delta: NDArray[np.float64],
-    ) -> None:
-        r"""Advance η by (16), θ̂ by (27) and ζ̂ by (28), projected onto [0, ζ̄], over one period.
+        zeta_hat: float,
+    ) -> NextState:
+        r"""The state one period later: η by (16), θ̂ by (27) and ζ̂ by (28), projected onto [0, ζ̄].
 
+        Nothing is committed here: :meth:`update` checks the result and then stores it.
         The measurements (q, q̇, r, Y) are held over the period (zero-order hold). η and θ̂ are
         advanced together by one linearly implicit Euler step, ζ̂ by forward Euler:
 
@@ -274,22 +365,35 @@ class AdaptiveSaturatedController(Controller):
         √λ(Γ Yᵀ D0⁻¹ Y) rad/s, a few hundred on Panda and more as the velocities in Y grow; an
         explicit step of θ̂ turns it unstable at 1 kHz, the implicit step is stable for every period.
         Eliminating θ̂⁺ leaves one nv × nv solve (:meth:`~elbowsat.model_reference.ReferenceMaps.step`).
-        A state that becomes non-finite here makes the next v non-finite, and the next :meth:`update`
-        raises :class:`~elbowsat.exceptions.NonFiniteError`.
+        Once the reference is back at rest (:func:`back_at_rest`), η, η̇ and η̈ are set to 0 and the
+        next samples take the shortcut of :meth:`_resolve_loop` again.
+
+        Args:
+            q: Configuration, shape (nq,).
+            v: Velocity q̇ in rad/s, shape (nv,).
+            z: z = r − η of (20) at this sample, shape (nv,).
+            Y: Regressor of (8), shape (nv, ℓ).
+            Phi: Φ of (24) at this sample.
+            delta: Deficit δ of (17), in N·m, shape (nv,).
+            zeta_hat: ζ̂ at this sample, already projected onto [0, ζ̄].
         """
         dt, k = self.dt, self.gains
         maps = None  # at rest with δ = 0, η stays 0 and (16) is skipped
+        eta_dot, eta_ddot, at_rest = self.eta_dot, self.eta_ddot, self._reference_at_rest
         if self._maps is not None or not (self._reference_at_rest and not delta.any()):
             maps = self._maps if self._maps is not None else self.model_reference.maps(q, v, self.eta)
             eta_dot = maps.eta_dot(delta)  # (16) at this sample, as used by Φ
-            self.eta_ddot = self._second_derivative(maps, eta_dot)
-            self.eta_dot = eta_dot
-            self._reference_at_rest = False
-        self.eta, self.theta_hat = self.implicit_step(maps, Y, z + self.eta, delta)  # (16), (27)
-        if Phi != 0.0 or self.zeta_hat != 0.0:
+            eta_ddot = self._second_derivative(maps, eta_dot)
+            at_rest = False
+        eta, theta_hat = self.implicit_step(maps, Y, z + self.eta, delta)  # (16), (27)
+        if maps is not None and back_at_rest(not delta.any(), _norm(eta), _norm(eta_dot)):
+            eta = eta_dot = eta_ddot = np.zeros(self.nv)
+            at_rest = True
+        if Phi != 0.0 or zeta_hat != 0.0:
             z_norm = _norm(z)
-            rate = k.k1 * _ratio(z_norm**2 * Phi, z_norm + self.epsilon(Phi)) - k.k2 * k.k3 * self.zeta_hat  # (28)
-            self.zeta_hat = min(max(self.zeta_hat + dt * rate, 0.0), self._zeta_bar)
+            rate = k.k1 * _ratio(z_norm**2 * Phi, z_norm + self.epsilon(Phi)) - k.k2 * k.k3 * zeta_hat  # (28)
+            zeta_hat = min(max(zeta_hat + dt * rate, 0.0), self._zeta_bar)
+        return NextState(eta, eta_dot, eta_ddot, theta_hat, zeta_hat, at_rest)
 
     def implicit_step(
         self,

@@ -180,7 +180,10 @@ class Controller(ABC):
         for name, value in zip(("q", "v", "q_d", "v_d", "a_d"), inputs, strict=False):
             if not np.isfinite(value).all():
                 raise NonFiniteError(f"non-finite {name} {np.asarray(value).tolist()}: no torque is computed")
-        raise NonFiniteError("the controller's state became non-finite: the control law diverged")
+        raise NonFiniteError(
+            "the controller's next state would not be finite (the control law diverged, or the inputs are too large"
+            " for it): nothing is advanced"
+        )
 
     @abstractmethod
     def update(

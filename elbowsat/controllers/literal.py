@@ -35,6 +35,7 @@ class LiteralAdaptiveSaturatedController(AdaptiveSaturatedController):
     """The printed law (4)–(28) with the errata, sampled as written; see the module docstring."""
 
     name = "literal"
+    compiled_law = False  # its own _resolve_loop and _second_derivative: always the numpy path
 
     def _resolve_loop(
         self,

@@ -1,0 +1,53 @@
+"""Which implementation of ``proposed``'s per-sample math runs: the numba kernel or numpy.
+
+The choice is made when a controller is built, from its ``kernel`` argument or, when that is
+None, from the environment variable :data:`KERNEL_VARIABLE`:
+
+- ``"auto"`` (default): the compiled kernel (:mod:`elbowsat.controllers.sample_kernel`) when
+  numba is installed (``pip install 'elbowsat[fast]'``), numpy otherwise;
+- ``"numba"``: the compiled kernel, or a one-line :class:`~elbowsat.exceptions.MissingExtraError`;
+- ``"numpy"``: the numpy path of :class:`~elbowsat.controllers.adaptive_saturated.AdaptiveSaturatedController`.
+
+Both give the same torques (``tests/test_sample_kernel.py`` holds them within 1e-12 of each other
+and of a recorded run). numba is imported only here, and only when a controller is built.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+
+from elbowsat.exceptions import KernelError, MissingExtraError
+
+__all__ = ["KERNELS", "KERNEL_VARIABLE", "numba_available", "resolve_kernel"]
+
+#: Accepted kernel names.
+KERNELS = ("auto", "numba", "numpy")
+#: Environment variable read when no kernel is given.
+KERNEL_VARIABLE = "ELBOWSAT_KERNEL"
+
+
+def numba_available() -> bool:
+    """Whether numba can be imported (without importing it)."""
+    return importlib.util.find_spec("numba") is not None
+
+
+def resolve_kernel(kernel: str | None = None) -> str:
+    """The kernel to use, ``"numba"`` or ``"numpy"``.
+
+    Args:
+        kernel: ``"auto"``, ``"numba"``, ``"numpy"``, or None for ``$ELBOWSAT_KERNEL`` (default ``"auto"``).
+
+    Raises:
+        KernelError: If the name is not one of :data:`KERNELS`.
+        MissingExtraError: If ``"numba"`` is asked for and numba is not installed.
+    """
+    name = os.environ.get(KERNEL_VARIABLE, "auto").strip().lower() if kernel is None else kernel
+    if name not in KERNELS:
+        source = f"${KERNEL_VARIABLE}" if kernel is None else "kernel"
+        raise KernelError(f"unknown {source} {name!r}: choose one of {', '.join(map(repr, KERNELS))}")
+    if name == "auto":
+        return "numba" if numba_available() else "numpy"
+    if name == "numba" and not numba_available():
+        raise MissingExtraError("the numba kernel needs numba: pip install 'elbowsat[fast]' (or use kernel='numpy')")
+    return name

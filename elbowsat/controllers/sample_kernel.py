@@ -1,0 +1,463 @@
+r"""The per-sample math of ``proposed``, compiled with numba (``pip install 'elbowsat[fast]'``).
+
+:class:`CompiledSample` runs :meth:`AdaptiveSaturatedController.update
+<elbowsat.controllers.adaptive_saturated.AdaptiveSaturatedController.update>` with the same
+equations in the same order as its numpy path, in two compiled functions around the Pinocchio calls:
+
+1. :func:`_errors`: p of (4), r of (5), ω and ω̇ of (7), and the polarization arguments
+   (q̇ ± ω)/2 of :class:`~elbowsat.regressor.SlotineLiRegressor`;
+2. Pinocchio: the two regressor calls of (8), and only when (16) is needed, D0⁻¹ and C0;
+3. :func:`_law`: Y of (8) from the two calls, v of (26), the shortcut decision of
+   ``_resolve_loop``, the affine maps of (16) (:class:`~elbowsat.model_reference.ReferenceMaps`),
+   ζ̄ (``zeta_bound``), the fixed point of the loop (24) → (26) → (15), (17) → (16), and the next
+   state by the linearly implicit step of (16) and (27) (``implicit_step``, ``ReferenceMaps.step``)
+   and the Euler step of (28). It writes the next state into a fresh array and reports whether it
+   is finite; nothing is committed otherwise.
+
+The numpy methods stay the reference (each equation is documented there, and ``literal`` overrides
+them); this module mirrors them line by line, and ``tests/test_sample_kernel.py`` holds both paths
+within 1e-12 of each other and of a recorded run. Whether the reference is back at rest is decided
+by :func:`~elbowsat.controllers.adaptive_saturated.back_at_rest` in Python for both paths.
+
+The functions are compiled on first use and cached on disk (``cache=True``): the first controller of
+a fresh install compiles them once (a few seconds); later processes load the cache (tens of ms).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+from numba import njit
+from numpy.typing import NDArray
+
+from elbowsat.controllers.adaptive_saturated import _MAX_ITERATIONS, _TOLERANCE, back_at_rest
+from elbowsat.controllers.base import ControllerState
+from elbowsat.regressor import SlotineLiRegressor
+
+if TYPE_CHECKING:
+    from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
+
+__all__ = ["CompiledSample"]
+
+#: Status codes of :func:`_law`.
+_DONE, _NEEDS_MAPS, _NON_FINITE = 0, 1, 2
+
+
+@njit(cache=True)
+def _errors(a, b, v, v_d, a_d, consts):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """r, ω, ω̇, (q̇ + ω)/2, (q̇ + ω)/2 − ω into the tail of ``consts``, from p = a − b (sliding_errors)."""
+    n = v.shape[0]
+    o = consts.shape[0] - 6 * n
+    Lambda, work = consts[o + 5 * n :], consts[o:]
+    for i in range(n):
+        p = a[i] - b[i]  # (4)
+        p_dot = v[i] - v_d[i]
+        Lambda_p = Lambda[i] * p
+        omega = v_d[i] - Lambda_p  # (7)
+        half_sum = 0.5 * (v[i] + omega)
+        work[i] = p_dot + Lambda_p  # (5)
+        work[n + i] = omega
+        work[2 * n + i] = a_d[i] - Lambda[i] * p_dot
+        work[3 * n + i] = half_sum
+        work[4 * n + i] = half_sum - omega
+
+
+@njit(cache=True)
+def _sat(x, limit):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Saturation (15) of one entry; NaN stays NaN, as with numpy's minimum/maximum."""
+    if x >= limit:
+        return limit
+    if x <= -limit:
+        return -limit
+    return x
+
+
+@njit(cache=True)
+def _norm(x):  # type: ignore[no-untyped-def]  # pragma: no cover
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += x[i] * x[i]
+    return math.sqrt(s)
+
+
+@njit(cache=True)
+def _matvec(M, x, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    for i in range(M.shape[0]):
+        s = 0.0
+        for j in range(M.shape[1]):
+            s += M[i, j] * x[j]
+        out[i] = s
+
+
+@njit(cache=True)
+def _robust_signal(b, eta_norm, eta_dot, eta_ddot):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Φ of (24) (``robust_signal``)."""
+    return b * (_norm(eta_dot) + (_norm(eta_ddot) * eta_norm if eta_norm else 0.0))
+
+
+@njit(cache=True)
+def _required(v_free, Psi0_inv, z, z_norm, Phi, zeta_hat, k4, k5, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """v of (26): v_free plus the robust term −Ψ0⁻¹ ζ̂ Φ z / (‖z‖ + ε) (``_robust_control``)."""
+    if zeta_hat != 0.0 and Phi != 0.0:  # NaN != 0 too, so a non-finite Φ or ζ̂ reaches v
+        denominator = z_norm + k4 / (Phi + k5)
+        factor = -zeta_hat * (Phi / denominator if denominator else 0.0)
+        for i in range(v_free.shape[0]):
+            out[i] = v_free[i] + factor * (Psi0_inv[i] * z[i])
+    else:
+        for i in range(v_free.shape[0]):
+            out[i] = v_free[i] + 0.0 * z[i]
+
+
+@njit(cache=True)
+def _solve(M, x):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Solve M y = x in place (LU with partial pivoting, as LAPACK's gesv); NaN if singular."""
+    n = x.shape[0]
+    for col in range(n):
+        pivot, best = col, abs(M[col, col])
+        for row in range(col + 1, n):
+            if abs(M[row, col]) > best:
+                pivot, best = row, abs(M[row, col])
+        if best == 0.0 or best != best:
+            x[:] = np.nan
+            return
+        if pivot != col:
+            for j in range(n):
+                M[col, j], M[pivot, j] = M[pivot, j], M[col, j]
+            x[col], x[pivot] = x[pivot], x[col]
+        for row in range(col + 1, n):
+            f = M[row, col] / M[col, col]
+            for j in range(col + 1, n):
+                M[row, j] -= f * M[col, j]
+            x[row] -= f * x[col]
+    for row in range(n - 1, -1, -1):
+        s = x[row]
+        for j in range(row + 1, n):
+            s -= M[row, j] * x[j]
+        x[row] = s / M[row, row]
+
+
+@njit(cache=True)
+def _rest(plus, minus, eta, theta, consts, out, zeta_hat, Phi_last, flags):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`_law` without the maps of (16): the shortcut, or :data:`_NEEDS_MAPS`."""
+    return _law(plus, minus, eta, theta, consts, out, plus, plus, zeta_hat, Phi_last, flags & ~2)
+
+
+@njit(cache=True)
+def _law(plus, minus, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last, flags):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """One sample of ``proposed`` after the Pinocchio calls; layouts in :class:`CompiledSample`.
+
+    The shortcut of ``_resolve_loop`` (at rest, no bound binding) is written with offsets into
+    ``consts`` (no slices: each costs a reference count); the full path is :func:`_full`.
+    """
+    n, ell = eta.shape[0], theta.shape[0]
+    at_rest, full, polarized = (flags & 1) != 0, (flags & 2) != 0, (flags & 4) != 0
+    o_Psi0_inv, o_limit, o_leak, o_gain, o_cols, o_s = 2 * n, 3 * n, 4 * n, 4 * n + ell, 4 * n + 2 * ell, 4 * n + 3 * ell
+    r = consts[consts.shape[0] - 6 * n :]
+    Y, z, held, Y_theta, Y_held = np.empty((n, ell)), np.empty(n), np.empty(n), np.zeros(n), np.zeros(ell)
+    for i in range(n):
+        z[i] = r[i] - eta[i]  # (20)
+        held[i] = (z[i] + eta[i]) - eta[i]  # r − η⁺ of (27) with η⁺ = η, for the shortcut
+    for j in range(ell):  # Y of (8), (plus − minus)[:, cols], with Y θ̂ and Yᵀ(r − η) in the same pass
+        column, theta_j, s = int(consts[o_cols + j]) if polarized else j, theta[j], 0.0
+        for i in range(n):
+            y = plus[i, column] - minus[i, column] if polarized else plus[i, column]
+            Y[i, j] = y
+            Y_theta[i] += y * theta_j
+            s += y * held[i]
+        Y_held[j] = s
+    v_free, u_free = np.empty(n), np.empty(n)
+    binding = False
+    for i in range(n):
+        v_free[i] = -consts[o_Psi0_inv + i] * (consts[i] * r[i] - Y_theta[i])  # (26) without its robust term
+        u_free[i] = _sat(v_free[i], consts[o_limit + i])  # (15)
+        if u_free[i] - v_free[i] != 0.0:
+            binding = True
+    if not (at_rest and not binding):
+        if not full:
+            return _NEEDS_MAPS
+        return _full(Y, z, v_free, u_free, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last)
+    finite = True
+    for i in range(n):  # the shortcut: Φ = 0, v = v_free, δ = 0, η stays
+        out[i], out[n + i], out[2 * n + i] = u_free[i], u_free[i], v_free[i]
+        out[3 * n + i] = u_free[i] - v_free[i]  # (17)
+        finite = finite and math.isfinite(v_free[i])
+    if not finite:
+        return _NON_FINITE
+    for k in range(ell):
+        theta_k = consts[o_leak + k] * theta[k] - consts[o_gain + k] * Y_held[k]  # (27), implicit
+        out[7 * n + k] = theta_k
+        finite = finite and math.isfinite(theta_k)
+    zeta_next = zeta_hat
+    if zeta_hat != 0.0:  # (28) with Φ = 0 and ζ̄ = ∞
+        zeta_next = zeta_hat + consts[o_s] * (-consts[o_s + 3] * consts[o_s + 4] * zeta_hat)
+        if zeta_next < 0.0:
+            zeta_next = 0.0
+    o = 7 * n + ell
+    out[o], out[o + 1], out[o + 2], out[o + 3] = 0.0, zeta_hat, zeta_next, 1.0
+    if not (finite and math.isfinite(zeta_next)):
+        return _NON_FINITE
+    return _DONE
+
+
+@njit(cache=True)
+def _full(Y, z, v_free, u_free, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last):  # type: ignore[no-untyped-def]  # noqa: C901  # pragma: no cover
+    """The full path of :func:`_law`: maps of (16), ζ̄, the loop's fixed point, the implicit step."""
+    n, ell = eta.shape[0], theta.shape[0]
+    K, Psi0, Psi0_inv, limit = consts[:n], consts[n : 2 * n], consts[2 * n : 3 * n], consts[3 * n : 4 * n]
+    leak, dt_Gamma_leak = consts[4 * n : 4 * n + ell], consts[4 * n + ell : 4 * n + 2 * ell]
+    cs = consts[4 * n + 3 * ell :]
+    dt, b, k1, k2, k3, k4, k5 = cs[0], cs[1], cs[2], cs[3], cs[4], cs[5], cs[6]
+    loop_gain, Psi0_inv_max, tolerance, iterations = cs[7], cs[8], cs[9], int(cs[10])
+    o_u, o_v, o_delta, o_eta, o_eta_dot, o_eta_ddot, o_theta, o_s = n, 2 * n, 3 * n, 4 * n, 5 * n, 6 * n, 7 * n, 7 * n + ell
+    v_req, u, eta_dot, eta_ddot = out[o_v:o_delta], out[o_u:o_v], out[o_eta_dot:o_eta_ddot], out[o_eta_ddot:o_theta]
+    eta_next, delta = out[o_eta:o_eta_dot], out[o_delta:o_eta]
+    D0_inv, CK = np.empty((n, n)), np.empty((n, n))  # maps of (16)
+    for i in range(n):
+        for j in range(n):
+            D0_inv[i, j] = Minv[i, j] if i <= j else Minv[j, i]  # Pinocchio fills the upper triangle
+            CK[i, j] = C0[i, j] + (K[i] if i == j else 0.0)
+    A, B, c = np.empty((n, n)), np.empty((n, n)), np.empty(n)
+    for i in range(n):
+        for j in range(n):
+            s = 0.0
+            for m in range(n):
+                s += -D0_inv[i, m] * CK[m, j]
+            B[i, j] = s
+            A[i, j] = D0_inv[i, j] * Psi0[j]
+    _matvec(B, eta, c)
+    eta_norm = _norm(eta)
+    spread = 2.0 * b * Psi0_inv_max * _norm(A.ravel()) * (1.0 + _norm(B.ravel()) * eta_norm)  # zeta_bound
+    zeta_bar = loop_gain / spread if spread > 0.0 else np.inf
+    zeta_p = zeta_bar if zeta_bar < zeta_hat else zeta_hat
+    deficit, trial = np.empty(n), np.empty(n)
+    if zeta_p == 0.0:  # v does not depend on Φ
+        for i in range(n):
+            deficit[i] = u_free[i] - v_free[i]  # (17)
+        _matvec(A, deficit, trial)
+        for i in range(n):
+            trial[i] += c[i]  # (16)
+        _matvec(B, trial, deficit)
+        Phi = _robust_signal(b, eta_norm, trial, deficit)  # (24)
+        v_req[:] = v_free
+        u[:] = u_free
+    else:
+        Phi, z_norm = Phi_last, _norm(z)
+        for _ in range(iterations):
+            _required(v_free, Psi0_inv, z, z_norm, Phi, zeta_p, k4, k5, v_req)  # (26)
+            for i in range(n):
+                deficit[i] = _sat(v_req[i], limit[i]) - v_req[i]  # (15), (17)
+            _matvec(A, deficit, trial)
+            for i in range(n):
+                trial[i] += c[i]  # (16)
+            _matvec(B, trial, deficit)
+            Phi_next = _robust_signal(b, eta_norm, trial, deficit)  # (24)
+            converged = abs(Phi_next - Phi) <= tolerance * (1.0 + Phi)
+            Phi = Phi_next
+            if converged:
+                break
+        _required(v_free, Psi0_inv, z, z_norm, Phi, zeta_p, k4, k5, v_req)  # (26)
+        for i in range(n):
+            u[i] = _sat(v_req[i], limit[i])  # (15)
+    finite = True
+    delta_zero = True
+    for i in range(n):
+        delta[i] = u[i] - v_req[i]  # (17)
+        if delta[i] != 0.0:
+            delta_zero = False
+        if not math.isfinite(v_req[i]):
+            finite = False
+    out[:n] = u
+    if not finite:
+        return _NON_FINITE
+    r_held = np.empty(n)
+    for i in range(n):
+        r_held[i] = z[i] + eta[i]
+    _matvec(A, delta, eta_dot)
+    for i in range(n):
+        eta_dot[i] += c[i]  # (16) at this sample
+    _matvec(B, eta_dot, eta_ddot)
+    system, rhs = np.empty((n, n)), np.empty(n)
+    for i in range(n):
+        for j in range(n):
+            system[i, j] = (1.0 if i == j else 0.0) - dt * B[i, j]
+    shifted = delta.copy()
+    if not delta_zero:  # δ⁺ = δ + J(θ̂⁺ − θ̂), J = −S Ψ0⁻¹ Y (implicit_step)
+        W = np.empty((ell, n))
+        for k in range(ell):
+            for j in range(n):
+                W[k, j] = dt_Gamma_leak[k] * Y[j, k]
+        h = np.empty(ell)
+        for k in range(ell):
+            s = 0.0
+            for j in range(n):
+                s += W[k, j] * r_held[j]
+            h[k] = (leak[k] - 1.0) * theta[k] - s
+        G = np.zeros((n, n))
+        for i in range(n):
+            if delta[i] != 0.0:
+                s = 0.0
+                for k in range(ell):
+                    s += -Psi0_inv[i] * Y[i, k] * h[k]
+                shifted[i] += s
+                for j in range(n):
+                    s = 0.0
+                    for k in range(ell):
+                        s += -Psi0_inv[i] * Y[i, k] * W[k, j]
+                    G[i, j] = s
+        for i in range(n):
+            for j in range(n):
+                s = 0.0
+                for m in range(n):
+                    s += A[i, m] * G[m, j]
+                system[i, j] -= dt * s
+    _matvec(A, shifted, rhs)
+    for i in range(n):
+        eta_next[i] = eta[i] + dt * rhs[i]
+    _solve(system, eta_next)  # (16), linearly implicit (ReferenceMaps.step)
+    for k in range(ell):
+        s = 0.0
+        for i in range(n):
+            s += Y[i, k] * (r_held[i] - eta_next[i])
+        out[o_theta + k] = leak[k] * theta[k] - dt_Gamma_leak[k] * s  # (27), implicit
+    zeta_next = zeta_p
+    if Phi != 0.0 or zeta_p != 0.0:
+        z_norm = _norm(z)
+        denominator = z_norm + k4 / (Phi + k5)
+        numerator = z_norm**2 * Phi
+        rate = k1 * (numerator / denominator if denominator else 0.0) - k2 * k3 * zeta_p  # (28)
+        zeta_next = zeta_p + dt * rate
+        if zeta_next < 0.0:
+            zeta_next = 0.0
+        if zeta_next > zeta_bar:
+            zeta_next = zeta_bar
+    out[o_s], out[o_s + 1], out[o_s + 2] = Phi, zeta_p, zeta_next
+    out[o_s + 3] = 1.0 if delta_zero else 0.0
+    out[o_s + 4], out[o_s + 5] = _norm(eta_next), _norm(eta_dot)
+    for x in out[o_eta:o_s]:
+        if not math.isfinite(x):
+            return _NON_FINITE
+    if not math.isfinite(zeta_next):
+        return _NON_FINITE
+    return _DONE
+
+
+class CompiledSample:
+    """:meth:`AdaptiveSaturatedController.update` through the compiled kernel, for one controller.
+
+    It reads the controller's state (``eta``, ``theta_hat``, ``zeta_hat``, …) at each call and
+    writes the next one back only when it is finite, exactly as the numpy path does, so ``reset``,
+    the snapshot and code that sets ``controller.eta`` keep working.
+
+    Layouts: ``consts`` K, Ψ0, Ψ0⁻¹, ū (nv each), M and Δt Γ M of (27) and the columns of Y (ℓ
+    each), then Δt, b, k1–k5, the loop gain, max Ψ0⁻¹, the loop's tolerance and iterations, then the
+    work rows of :func:`_errors`: r, ω, ω̇, (q̇ + ω)/2, (q̇ + ω)/2 − ω, and Λ (nv each); ``out`` (fresh each sample) u returned, u, v, δ, η⁺, η̇,
+    η̈ (nv each), θ̂⁺ (ℓ), then Φ, the projected ζ̂, ζ̂⁺, [δ = 0], ‖η⁺‖, ‖η̇‖.
+
+    Args:
+        controller: The controller; its gains, regressor and nominal model are read once here.
+    """
+
+    def __init__(self, controller: AdaptiveSaturatedController) -> None:
+        c = self.controller = controller
+        n, ell = c.nv, c.regressor.count
+        self._n, self._ell = n, ell
+        self._same_space = c.model.nq == c.model.nv
+        self._shapes = ((c.model.nq,), (n,), (c.model.nq,), (n,), (n,))
+        self._zero = np.zeros(n)
+        regressor = c.regressor
+        polarized = isinstance(regressor, SlotineLiRegressor)
+        if isinstance(regressor, SlotineLiRegressor):
+            self._models = (regressor.model, regressor._data, regressor.model_no_gravity, regressor._data_no_gravity)
+            columns = regressor._columns if regressor._columns is not None else np.arange(ell)
+        else:
+            columns = np.arange(ell)
+        self._polarized = polarized
+        self._flags = 4 if polarized else 0
+        g = c.gains
+        scalars = [c.dt, g.b, g.k1, g.k2, g.k3, g.k4, g.k5, g.loop_gain, c._Psi0_inv_max, _TOLERANCE, _MAX_ITERATIONS]
+        self._consts = np.concatenate(
+            [c.K, c.Psi0, c._Psi0_inv, c.torque_limit, c._leak, c._dt_Gamma_leak, np.asarray(columns, float), scalars]
+            + [np.zeros(5 * n), np.broadcast_to(c.Lambda, (n,))]
+        )
+        o = self._consts.size - 6 * n
+        self._omega, self._omega_dot, self._half_sum, self._half_diff = (
+            self._consts[o + k * n : o + (k + 1) * n] for k in range(1, 5)
+        )
+        self._nominal, self._nominal_data = c.model_reference.nominal, c.model_reference._data
+        self._size = 7 * n + ell + 6
+        self._scalars = 7 * n + ell
+        self._u, self._theta = slice(0, n), slice(7 * n, 7 * n + ell)
+
+    def update(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_d: NDArray[np.float64],
+        v_d: NDArray[np.float64],
+        a_d: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """One sample; the arguments and the result are those of :meth:`Controller.update`."""
+        c, consts = self.controller, self._consts
+        if (  # float vectors of the right lengths already: no conversion, p = q − q_d
+            type(q) is type(v) is type(q_d) is type(v_d) is type(a_d) is _ARRAY
+            and q.dtype is v.dtype is q_d.dtype is v_d.dtype is a_d.dtype is _FLOAT
+            and (q.shape, v.shape, q_d.shape, v_d.shape, a_d.shape) == self._shapes
+            and self._same_space
+        ):
+            _errors(q, q_d, v, v_d, a_d, consts)  # (4), (5), (7)
+        else:
+            q, v, q_d, v_d, a_d = c._inputs(q, v, q_d, v_d, a_d)
+            _errors(c.tracking_error(q, q_d), self._zero, v, v_d, a_d, consts)
+        if self._polarized:  # the two calls of SlotineLiRegressor, (8)
+            model, data, model_no_gravity, data_no_gravity = self._models
+            plus = _regressor(model, data, q, self._half_sum, self._omega_dot)
+            minus = _regressor(model_no_gravity, data_no_gravity, q, self._half_diff, self._zero)
+        else:
+            plus = minus = np.asarray(c.regressor(q, v, self._omega.copy(), self._omega_dot.copy()), dtype=float)
+        out = np.empty(self._size)
+        eta, theta_hat, zeta_hat = c.eta, c.theta_hat, c.zeta_hat
+        pending = c._pending
+        Phi = pending[0][self._scalars] if pending is not None else c._snapshot.Phi
+        flags = self._flags | (1 if c._reference_at_rest else 0)
+        if c._reference_at_rest:  # the shortcut, unless a bound binds
+            status = _rest(plus, minus, eta, theta_hat, consts, out, zeta_hat, Phi, flags)
+        else:
+            status = _NEEDS_MAPS
+        if status == _NEEDS_MAPS:  # (16) is needed: D0⁻¹ and C0 of the nominal model
+            Minv = pin.computeMinverse(self._nominal, self._nominal_data, q)
+            C0 = pin.computeCoriolisMatrix(self._nominal, self._nominal_data, q, v)
+            status = _law(plus, minus, eta, theta_hat, consts, out, Minv, C0, zeta_hat, Phi, flags | 2)
+            if status == _DONE:
+                self._commit_maps(out)
+        if status != _DONE:
+            c._raise_non_finite(q, v, q_d, v_d, a_d)
+        c._pending = (out, eta, theta_hat)  # the snapshot, built when read (AdaptiveSaturatedController._last)
+        c.theta_hat = out[self._theta]
+        c.zeta_hat = out[self._scalars + 2]
+        return out[self._u]
+
+    def _commit_maps(self, out: NDArray[np.float64]) -> None:
+        """η⁺, η̇ and η̈ after a sample on the full path, or 0 once back at rest (:func:`back_at_rest`)."""
+        c, n = self.controller, self._n
+        _, _, _, delta_zero, eta_norm, eta_dot_norm = out[self._scalars :].tolist()
+        if back_at_rest(delta_zero == 1.0, eta_norm, eta_dot_norm):
+            c.eta = c.eta_dot = c.eta_ddot = np.zeros(n)
+            c._reference_at_rest = True
+        else:
+            c.eta, c.eta_dot, c.eta_ddot = out[4 * n : 5 * n], out[5 * n : 6 * n], out[6 * n : 7 * n]
+            c._reference_at_rest = False
+
+    def snapshot(
+        self, out: NDArray[np.float64], eta: NDArray[np.float64], theta_hat: NDArray[np.float64]
+    ) -> ControllerState:
+        """The :class:`ControllerState` of the sample that wrote ``out``, from η and θ̂ before it."""
+        n = self._n
+        Phi, zeta_projected = out[self._scalars : self._scalars + 2].tolist()
+        return ControllerState(out[n : 2 * n], out[2 * n : 3 * n], out[3 * n : 4 * n], eta, theta_hat, zeta_projected, Phi)
+
+_ARRAY = np.ndarray
+_FLOAT = np.dtype(np.float64)
+_regressor = pin.computeJointTorqueRegressor
