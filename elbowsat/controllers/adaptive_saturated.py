@@ -57,7 +57,7 @@ from elbowsat.robots import Robot
 from elbowsat.saturation import saturate
 
 if TYPE_CHECKING:
-    from elbowsat.controllers.sample_kernel import CompiledSample
+    from elbowsat.controllers.compiled_sample import CompiledSample
 
 __all__ = ["REST_TOLERANCE", "AdaptiveSaturatedController", "NextState", "back_at_rest"]
 
@@ -139,6 +139,8 @@ class AdaptiveSaturatedController(Controller):
 
     #: Whether :mod:`elbowsat.controllers.sample_kernel` implements this class's law (``literal`` does not).
     compiled_law = True
+    #: (out, η, θ̂) of the last compiled sample, whose snapshot :attr:`_last` builds when read.
+    _pending: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None
 
     name = "proposed"
     options = (*(f.name for f in fields(AdaptiveSaturatedGains)), "regressor")
@@ -172,14 +174,14 @@ class AdaptiveSaturatedController(Controller):
         self.reset()
         self.kernel = resolve_kernel(kernel) if self.compiled_law else "numpy"
         if self.kernel == "numba":
-            from elbowsat.controllers.sample_kernel import CompiledSample  # imports numba
+            from elbowsat.controllers.compiled_sample import CompiledSample  # imports numba
 
             self._compiled = CompiledSample(self)
             if type(self).update is AdaptiveSaturatedController.update:  # a subclass's own update() stays
                 self.update = self._compiled.update  # type: ignore[method-assign]  # one call less per sample
 
     @property
-    def _last(self) -> ControllerState:  # type: ignore[override]
+    def _last(self) -> ControllerState:
         """The snapshot of the last sample; the compiled path leaves it pending until it is read."""
         pending = self._pending
         if pending is not None and self._compiled is not None:
@@ -190,7 +192,7 @@ class AdaptiveSaturatedController(Controller):
     @_last.setter
     def _last(self, state: ControllerState) -> None:
         self._snapshot = state
-        self._pending: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None
+        self._pending = None
 
     def reset(self) -> None:
         """Restore η = η̇ = η̈ = 0, θ̂ = θ̂(0) and ζ̂ = ζ̂(0)."""
@@ -219,7 +221,7 @@ class AdaptiveSaturatedController(Controller):
         that is not finite raises :class:`~elbowsat.exceptions.NonFiniteError` and leaves the
         controller as it was. See :meth:`Controller.update` for the arguments.
         """
-        if self._compiled is not None:  # the same law, compiled (elbowsat.controllers.sample_kernel)
+        if self._compiled is not None:  # the same law, compiled (elbowsat.controllers.compiled_sample)
             return self._compiled.update(q, v, q_d, v_d, a_d)
         q, v, q_d, v_d, a_d = self._inputs(q, v, q_d, v_d, a_d)
         e = sliding_errors(self.tracking_error(q, q_d), v - v_d, v_d, a_d, self.Lambda)  # (4), (5), (7)

@@ -1,6 +1,6 @@
 r"""The per-sample math of ``proposed``, compiled with numba (``pip install 'elbowsat[fast]'``).
 
-:class:`CompiledSample` runs :meth:`AdaptiveSaturatedController.update
+:class:`~elbowsat.controllers.compiled_sample.CompiledSample` runs :meth:`AdaptiveSaturatedController.update
 <elbowsat.controllers.adaptive_saturated.AdaptiveSaturatedController.update>` with the same
 equations in the same order as its numpy path, in two compiled functions around the Pinocchio calls:
 
@@ -26,28 +26,18 @@ a fresh install compiles them once (a few seconds); later processes load the cac
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 from numba import njit
-from numpy.typing import NDArray
 
-from elbowsat.controllers.adaptive_saturated import _MAX_ITERATIONS, _TOLERANCE, back_at_rest
-from elbowsat.controllers.base import ControllerState
-from elbowsat.regressor import SlotineLiRegressor
-
-if TYPE_CHECKING:
-    from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
-
-__all__ = ["CompiledSample"]
+__all__: list[str] = []
 
 #: Status codes of :func:`_law`.
 _DONE, _NEEDS_MAPS, _NON_FINITE = 0, 1, 2
 
 
 @njit(cache=True)
-def _errors(a, b, v, v_d, a_d, consts):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _errors(a, b, v, v_d, a_d, consts):  # pragma: no cover
     """r, ω, ω̇, (q̇ + ω)/2, (q̇ + ω)/2 − ω into the tail of ``consts``, from p = a − b (sliding_errors)."""
     n = v.shape[0]
     o = consts.shape[0] - 6 * n
@@ -66,7 +56,7 @@ def _errors(a, b, v, v_d, a_d, consts):  # type: ignore[no-untyped-def]  # pragm
 
 
 @njit(cache=True)
-def _sat(x, limit):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _sat(x, limit):  # pragma: no cover
     """Saturation (15) of one entry; NaN stays NaN, as with numpy's minimum/maximum."""
     if x >= limit:
         return limit
@@ -76,7 +66,7 @@ def _sat(x, limit):  # type: ignore[no-untyped-def]  # pragma: no cover
 
 
 @njit(cache=True)
-def _norm(x):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _norm(x):  # pragma: no cover
     s = 0.0
     for i in range(x.shape[0]):
         s += x[i] * x[i]
@@ -84,7 +74,7 @@ def _norm(x):  # type: ignore[no-untyped-def]  # pragma: no cover
 
 
 @njit(cache=True)
-def _matvec(M, x, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _matvec(M, x, out):  # pragma: no cover
     for i in range(M.shape[0]):
         s = 0.0
         for j in range(M.shape[1]):
@@ -93,14 +83,14 @@ def _matvec(M, x, out):  # type: ignore[no-untyped-def]  # pragma: no cover
 
 
 @njit(cache=True)
-def _robust_signal(b, eta_norm, eta_dot, eta_ddot):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _robust_signal(b, eta_norm, eta_dot, eta_ddot):  # pragma: no cover
     """Φ of (24) (``robust_signal``)."""
     return b * (_norm(eta_dot) + (_norm(eta_ddot) * eta_norm if eta_norm else 0.0))
 
 
 @njit(cache=True)
-def _required(v_free, Psi0_inv, z, z_norm, Phi, zeta_hat, k4, k5, out):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """v of (26): v_free plus the robust term −Ψ0⁻¹ ζ̂ Φ z / (‖z‖ + ε) (``_robust_control``)."""
+def _required(v_free, Psi0_inv, z, z_norm, Phi, zeta_hat, k4, k5, out):  # pragma: no cover
+    """V of (26): v_free plus the robust term −Ψ0⁻¹ ζ̂ Φ z / (‖z‖ + ε) (``_robust_control``)."""
     if zeta_hat != 0.0 and Phi != 0.0:  # NaN != 0 too, so a non-finite Φ or ζ̂ reaches v
         denominator = z_norm + k4 / (Phi + k5)
         factor = -zeta_hat * (Phi / denominator if denominator else 0.0)
@@ -112,7 +102,7 @@ def _required(v_free, Psi0_inv, z, z_norm, Phi, zeta_hat, k4, k5, out):  # type:
 
 
 @njit(cache=True)
-def _solve(M, x):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _solve(M, x):  # pragma: no cover
     """Solve M y = x in place (LU with partial pivoting, as LAPACK's gesv); NaN if singular."""
     n = x.shape[0]
     for col in range(n):
@@ -140,21 +130,24 @@ def _solve(M, x):  # type: ignore[no-untyped-def]  # pragma: no cover
 
 
 @njit(cache=True)
-def _rest(plus, minus, eta, theta, consts, out, zeta_hat, Phi_last, flags):  # type: ignore[no-untyped-def]  # pragma: no cover
+def _rest(plus, minus, eta, theta, consts, out, zeta_hat, Phi_last, flags):  # pragma: no cover
     """:func:`_law` without the maps of (16): the shortcut, or :data:`_NEEDS_MAPS`."""
     return _law(plus, minus, eta, theta, consts, out, plus, plus, zeta_hat, Phi_last, flags & ~2)
 
 
 @njit(cache=True)
-def _law(plus, minus, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last, flags):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """One sample of ``proposed`` after the Pinocchio calls; layouts in :class:`CompiledSample`.
+def _law(plus, minus, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last, flags):  # pragma: no cover
+    """One sample of ``proposed`` after the Pinocchio calls (layouts: ``compiled_sample.CompiledSample``).
 
-    The shortcut of ``_resolve_loop`` (at rest, no bound binding) is written with offsets into
-    ``consts`` (no slices: each costs a reference count); the full path is :func:`_full`.
+    ``flags``: 1 at rest, 2 the maps of (16) are given, 4 polarized Y; 8 and 16 stop :func:`_full`
+    after the loop solve or before it (for ``elbowsat bench``'s breakdown only). The shortcut of
+    ``_resolve_loop`` (at rest, no bound binding) is written with offsets into ``consts`` (no
+    slices: each costs a reference count); the full path is :func:`_full`.
     """
     n, ell = eta.shape[0], theta.shape[0]
     at_rest, full, polarized = (flags & 1) != 0, (flags & 2) != 0, (flags & 4) != 0
-    o_Psi0_inv, o_limit, o_leak, o_gain, o_cols, o_s = 2 * n, 3 * n, 4 * n, 4 * n + ell, 4 * n + 2 * ell, 4 * n + 3 * ell
+    o_Psi0_inv, o_limit, o_leak, o_gain = 2 * n, 3 * n, 4 * n, 4 * n + ell
+    o_cols, o_s = 4 * n + 2 * ell, 4 * n + 3 * ell
     r = consts[consts.shape[0] - 6 * n :]
     Y, z, held, Y_theta, Y_held = np.empty((n, ell)), np.empty(n), np.empty(n), np.zeros(n), np.zeros(ell)
     for i in range(n):
@@ -178,7 +171,7 @@ def _law(plus, minus, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last, fla
     if not (at_rest and not binding):
         if not full:
             return _NEEDS_MAPS
-        return _full(Y, z, v_free, u_free, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last)
+        return _full(Y, z, v_free, u_free, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last, flags)
     finite = True
     for i in range(n):  # the shortcut: Φ = 0, v = v_free, δ = 0, η stays
         out[i], out[n + i], out[2 * n + i] = u_free[i], u_free[i], v_free[i]
@@ -203,7 +196,7 @@ def _law(plus, minus, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last, fla
 
 
 @njit(cache=True)
-def _full(Y, z, v_free, u_free, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last):  # type: ignore[no-untyped-def]  # noqa: C901  # pragma: no cover
+def _full(Y, z, v_free, u_free, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last, flags):  # pragma: no cover
     """The full path of :func:`_law`: maps of (16), ζ̄, the loop's fixed point, the implicit step."""
     n, ell = eta.shape[0], theta.shape[0]
     K, Psi0, Psi0_inv, limit = consts[:n], consts[n : 2 * n], consts[2 * n : 3 * n], consts[3 * n : 4 * n]
@@ -211,7 +204,8 @@ def _full(Y, z, v_free, u_free, eta, theta, consts, out, Minv, C0, zeta_hat, Phi
     cs = consts[4 * n + 3 * ell :]
     dt, b, k1, k2, k3, k4, k5 = cs[0], cs[1], cs[2], cs[3], cs[4], cs[5], cs[6]
     loop_gain, Psi0_inv_max, tolerance, iterations = cs[7], cs[8], cs[9], int(cs[10])
-    o_u, o_v, o_delta, o_eta, o_eta_dot, o_eta_ddot, o_theta, o_s = n, 2 * n, 3 * n, 4 * n, 5 * n, 6 * n, 7 * n, 7 * n + ell
+    o_u, o_v, o_delta, o_eta, o_eta_dot, o_eta_ddot = n, 2 * n, 3 * n, 4 * n, 5 * n, 6 * n
+    o_theta, o_s = 7 * n, 7 * n + ell
     v_req, u, eta_dot, eta_ddot = out[o_v:o_delta], out[o_u:o_v], out[o_eta_dot:o_eta_ddot], out[o_eta_ddot:o_theta]
     eta_next, delta = out[o_eta:o_eta_dot], out[o_delta:o_eta]
     D0_inv, CK = np.empty((n, n)), np.empty((n, n))  # maps of (16)
@@ -232,6 +226,8 @@ def _full(Y, z, v_free, u_free, eta, theta, consts, out, Minv, C0, zeta_hat, Phi
     spread = 2.0 * b * Psi0_inv_max * _norm(A.ravel()) * (1.0 + _norm(B.ravel()) * eta_norm)  # zeta_bound
     zeta_bar = loop_gain / spread if spread > 0.0 else np.inf
     zeta_p = zeta_bar if zeta_bar < zeta_hat else zeta_hat
+    if flags & 16:
+        return _DONE
     deficit, trial = np.empty(n), np.empty(n)
     if zeta_p == 0.0:  # v does not depend on Φ
         for i in range(n):
@@ -272,6 +268,8 @@ def _full(Y, z, v_free, u_free, eta, theta, consts, out, Minv, C0, zeta_hat, Phi
     out[:n] = u
     if not finite:
         return _NON_FINITE
+    if flags & 8:
+        return _DONE
     r_held = np.empty(n)
     for i in range(n):
         r_held[i] = z[i] + eta[i]
@@ -342,122 +340,3 @@ def _full(Y, z, v_free, u_free, eta, theta, consts, out, Minv, C0, zeta_hat, Phi
     if not math.isfinite(zeta_next):
         return _NON_FINITE
     return _DONE
-
-
-class CompiledSample:
-    """:meth:`AdaptiveSaturatedController.update` through the compiled kernel, for one controller.
-
-    It reads the controller's state (``eta``, ``theta_hat``, ``zeta_hat``, …) at each call and
-    writes the next one back only when it is finite, exactly as the numpy path does, so ``reset``,
-    the snapshot and code that sets ``controller.eta`` keep working.
-
-    Layouts: ``consts`` K, Ψ0, Ψ0⁻¹, ū (nv each), M and Δt Γ M of (27) and the columns of Y (ℓ
-    each), then Δt, b, k1–k5, the loop gain, max Ψ0⁻¹, the loop's tolerance and iterations, then the
-    work rows of :func:`_errors`: r, ω, ω̇, (q̇ + ω)/2, (q̇ + ω)/2 − ω, and Λ (nv each); ``out`` (fresh each sample) u returned, u, v, δ, η⁺, η̇,
-    η̈ (nv each), θ̂⁺ (ℓ), then Φ, the projected ζ̂, ζ̂⁺, [δ = 0], ‖η⁺‖, ‖η̇‖.
-
-    Args:
-        controller: The controller; its gains, regressor and nominal model are read once here.
-    """
-
-    def __init__(self, controller: AdaptiveSaturatedController) -> None:
-        c = self.controller = controller
-        n, ell = c.nv, c.regressor.count
-        self._n, self._ell = n, ell
-        self._same_space = c.model.nq == c.model.nv
-        self._shapes = ((c.model.nq,), (n,), (c.model.nq,), (n,), (n,))
-        self._zero = np.zeros(n)
-        regressor = c.regressor
-        polarized = isinstance(regressor, SlotineLiRegressor)
-        if isinstance(regressor, SlotineLiRegressor):
-            self._models = (regressor.model, regressor._data, regressor.model_no_gravity, regressor._data_no_gravity)
-            columns = regressor._columns if regressor._columns is not None else np.arange(ell)
-        else:
-            columns = np.arange(ell)
-        self._polarized = polarized
-        self._flags = 4 if polarized else 0
-        g = c.gains
-        scalars = [c.dt, g.b, g.k1, g.k2, g.k3, g.k4, g.k5, g.loop_gain, c._Psi0_inv_max, _TOLERANCE, _MAX_ITERATIONS]
-        self._consts = np.concatenate(
-            [c.K, c.Psi0, c._Psi0_inv, c.torque_limit, c._leak, c._dt_Gamma_leak, np.asarray(columns, float), scalars]
-            + [np.zeros(5 * n), np.broadcast_to(c.Lambda, (n,))]
-        )
-        o = self._consts.size - 6 * n
-        self._omega, self._omega_dot, self._half_sum, self._half_diff = (
-            self._consts[o + k * n : o + (k + 1) * n] for k in range(1, 5)
-        )
-        self._nominal, self._nominal_data = c.model_reference.nominal, c.model_reference._data
-        self._size = 7 * n + ell + 6
-        self._scalars = 7 * n + ell
-        self._u, self._theta = slice(0, n), slice(7 * n, 7 * n + ell)
-
-    def update(
-        self,
-        q: NDArray[np.float64],
-        v: NDArray[np.float64],
-        q_d: NDArray[np.float64],
-        v_d: NDArray[np.float64],
-        a_d: NDArray[np.float64],
-    ) -> NDArray[np.float64]:
-        """One sample; the arguments and the result are those of :meth:`Controller.update`."""
-        c, consts = self.controller, self._consts
-        if (  # float vectors of the right lengths already: no conversion, p = q − q_d
-            type(q) is type(v) is type(q_d) is type(v_d) is type(a_d) is _ARRAY
-            and q.dtype is v.dtype is q_d.dtype is v_d.dtype is a_d.dtype is _FLOAT
-            and (q.shape, v.shape, q_d.shape, v_d.shape, a_d.shape) == self._shapes
-            and self._same_space
-        ):
-            _errors(q, q_d, v, v_d, a_d, consts)  # (4), (5), (7)
-        else:
-            q, v, q_d, v_d, a_d = c._inputs(q, v, q_d, v_d, a_d)
-            _errors(c.tracking_error(q, q_d), self._zero, v, v_d, a_d, consts)
-        if self._polarized:  # the two calls of SlotineLiRegressor, (8)
-            model, data, model_no_gravity, data_no_gravity = self._models
-            plus = _regressor(model, data, q, self._half_sum, self._omega_dot)
-            minus = _regressor(model_no_gravity, data_no_gravity, q, self._half_diff, self._zero)
-        else:
-            plus = minus = np.asarray(c.regressor(q, v, self._omega.copy(), self._omega_dot.copy()), dtype=float)
-        out = np.empty(self._size)
-        eta, theta_hat, zeta_hat = c.eta, c.theta_hat, c.zeta_hat
-        pending = c._pending
-        Phi = pending[0][self._scalars] if pending is not None else c._snapshot.Phi
-        flags = self._flags | (1 if c._reference_at_rest else 0)
-        if c._reference_at_rest:  # the shortcut, unless a bound binds
-            status = _rest(plus, minus, eta, theta_hat, consts, out, zeta_hat, Phi, flags)
-        else:
-            status = _NEEDS_MAPS
-        if status == _NEEDS_MAPS:  # (16) is needed: D0⁻¹ and C0 of the nominal model
-            Minv = pin.computeMinverse(self._nominal, self._nominal_data, q)
-            C0 = pin.computeCoriolisMatrix(self._nominal, self._nominal_data, q, v)
-            status = _law(plus, minus, eta, theta_hat, consts, out, Minv, C0, zeta_hat, Phi, flags | 2)
-            if status == _DONE:
-                self._commit_maps(out)
-        if status != _DONE:
-            c._raise_non_finite(q, v, q_d, v_d, a_d)
-        c._pending = (out, eta, theta_hat)  # the snapshot, built when read (AdaptiveSaturatedController._last)
-        c.theta_hat = out[self._theta]
-        c.zeta_hat = out[self._scalars + 2]
-        return out[self._u]
-
-    def _commit_maps(self, out: NDArray[np.float64]) -> None:
-        """η⁺, η̇ and η̈ after a sample on the full path, or 0 once back at rest (:func:`back_at_rest`)."""
-        c, n = self.controller, self._n
-        _, _, _, delta_zero, eta_norm, eta_dot_norm = out[self._scalars :].tolist()
-        if back_at_rest(delta_zero == 1.0, eta_norm, eta_dot_norm):
-            c.eta = c.eta_dot = c.eta_ddot = np.zeros(n)
-            c._reference_at_rest = True
-        else:
-            c.eta, c.eta_dot, c.eta_ddot = out[4 * n : 5 * n], out[5 * n : 6 * n], out[6 * n : 7 * n]
-            c._reference_at_rest = False
-
-    def snapshot(
-        self, out: NDArray[np.float64], eta: NDArray[np.float64], theta_hat: NDArray[np.float64]
-    ) -> ControllerState:
-        """The :class:`ControllerState` of the sample that wrote ``out``, from η and θ̂ before it."""
-        n = self._n
-        Phi, zeta_projected = out[self._scalars : self._scalars + 2].tolist()
-        return ControllerState(out[n : 2 * n], out[2 * n : 3 * n], out[3 * n : 4 * n], eta, theta_hat, zeta_projected, Phi)
-
-_ARRAY = np.ndarray
-_FLOAT = np.dtype(np.float64)
-_regressor = pin.computeJointTorqueRegressor

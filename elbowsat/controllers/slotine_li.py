@@ -92,12 +92,19 @@ class SlotineLiController(Controller):
         v_d: NDArray[np.float64],
         a_d: NDArray[np.float64],
     ) -> NDArray[np.float64]:
-        """Torque sat(Y θ̂ + feedback), then θ̂ ← θ̂ − dt Γ Yᵀ r; see :meth:`Controller.update`."""
+        """Torque sat(Y θ̂ + feedback), then θ̂ ← θ̂ − dt Γ Yᵀ r; see :meth:`Controller.update`.
+
+        The next θ̂ is computed and checked first: a non-finite one raises
+        :class:`~elbowsat.exceptions.NonFiniteError` and leaves the controller as it was.
+        """
         q, v, q_d, v_d, a_d = self._inputs(q, v, q_d, v_d, a_d)
         e = sliding_errors(self.tracking_error(q, q_d), v - v_d, v_d, a_d, self.Lambda)  # (4), (5), (7)
         Y = self.regressor_at(q, v, q_d, v_d, a_d, e.omega, e.omega_dot)  # (8)
+        theta_hat = self.theta_hat - self._dt_Gamma * (Y.T @ e.r)  # checked before anything is committed
+        if not np.isfinite(theta_hat).all():
+            self._raise_non_finite(q, v, q_d, v_d, a_d)
         u = self._saturated(Y @ self.theta_hat + self.feedback(e.r, e.p), (q, v, q_d, v_d, a_d), self.theta_hat)
-        self.theta_hat = self.theta_hat - self._dt_Gamma * (Y.T @ e.r)
+        self.theta_hat = theta_hat
         return u
 
     def describe(self) -> dict[str, Any]:
