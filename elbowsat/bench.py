@@ -1,74 +1,88 @@
 r"""Micro-benchmark: the controller's cost per sample against one Pinocchio regressor call.
 
-For each robot, in one process and on the states of a short run of the robot's default scenario
-(:func:`elbowsat.load_scenario`), it measures
+For each robot and scenario (its default one, where the bounds never bind, and its ``_binding``
+one, where they bind during the motion and then recover), in one process, on the states of a
+short recorded run, it measures
 
-- the median time of one ``pinocchio.computeJointTorqueRegressor(model, data, q, v, a)`` call,
-- the median time of one :meth:`AdaptiveSaturatedController.update` (default gains, default
-  regressor), replayed from reset along the recorded states (the controller's state only depends
-  on its inputs, so the replay reproduces the run),
-- their ratio, against the target ``update ≤ 12 × regressor`` on Panda (:data:`TARGET_RATIO`),
-- two parts of update(), each timed alone on the recorded signals: the Slotine–Li regressor Y of
-  (8) (two Pinocchio regressor calls) and the model reference (16) (Coriolis matrix and ABA);
-  update() skips (16) while η = 0 and δ = 0, that is until the bounds first bind,
-- the simulator's real-time factor (simulated seconds per wall second) on the default scenario.
+- the median time of one ``pinocchio.computeJointTorqueRegressor(model, data, q, v, a)`` call;
+- the time of every :meth:`AdaptiveSaturatedController.update` (default gains and regressor), replayed
+  from reset along the recorded states (the controller's state depends only on its inputs, so the
+  replay reproduces the run), and its median over all samples and per regime: the samples on the
+  shortcut, those where a bound binds, and those after the first binding where none binds (the
+  loop that recovers), with the fraction of samples on the full path;
+- the cost of one full-path sample broken down (compiled kernel only) into the Pinocchio calls, the
+  loop solve, the implicit step and the rest (Python, the maps of (16), Y of (8), dispatch);
+- two parts timed alone: the Slotine–Li Y of (8) and the model reference (16);
+- the simulator's real-time factor (simulated seconds per wall second).
 
-Each time is the median over ``repeats`` batches of the mean time per call in the batch, after
-an untimed warm-up pass, with the garbage collector paused. The four timings take their batches
-in turn, so a change of machine load shifts them alike and their ratios hold. Nothing here
-asserts a time: the numbers depend on the machine. Run it with ``elbowsat bench`` or
-``python benchmarks/bench.py``.
+Each call is timed alone (``perf_counter_ns``, less the clock's own cost); a sample's time is the
+median over ``repeats`` passes, taken in turn with the regressor's pass so that a change of machine
+load shifts both alike. The garbage collector is paused while timing. Nothing here asserts a time.
+Run it with ``elbowsat bench`` or ``python benchmarks/bench.py``; :mod:`elbowsat.bench_scaling` adds
+generated chains of 2–30 joints.
 """
 
 from __future__ import annotations
 
+import functools
 import gc
+import math
+import os
 import platform
 import statistics
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
+from elbowsat.controllers.kernels import KERNEL_VARIABLE
 from elbowsat.controllers.sliding import sliding_errors
-from elbowsat.result import SimulationResult
-from elbowsat.robots import Robot
 from elbowsat.scenario import Scenario, load_scenario, versions
 from elbowsat.simulation import simulate
 
-__all__ = ["DEFAULT_ROBOTS", "TARGET_RATIO", "BenchmarkRecord", "environment", "format_table", "run_benchmark"]
+__all__ = ["DEFAULT_ROBOTS", "TARGETS", "BenchmarkRecord", "environment", "format_table", "run_benchmark"]
 
 #: Robots benchmarked by default.
 DEFAULT_ROBOTS = ("planar_elbow", "ur5", "panda")
-#: Target: one update() costs at most this many regressor calls, on Panda.
-TARGET_RATIO = 12.0
-#: Robot on which :data:`TARGET_RATIO` is reported.
+#: Targets on Panda (ratio to one regressor call): (scenario, regime) → bound.
+TARGETS = {("default", "update"): 3.0, ("binding", "binding"): 6.0, ("binding", "recovery"): 6.0}
+#: Robot on which :data:`TARGETS` are reported.
 TARGET_ROBOT = "panda"
+#: Kept for callers of the first benchmark: the former single target on update().
+TARGET_RATIO = 12.0
 
 
 class BenchmarkRecord(NamedTuple):
-    """Timings of one robot. Times are medians per call, in µs.
+    """Timings of one robot on one scenario. Times are medians per call, in µs; NaN where a regime is absent.
 
     Attributes:
         robot: Robot name or URDF path.
         nv: Number of actuated joints.
         n_params: Number ℓ of parameters of the controller's regressor.
         regressor_us: One ``pinocchio.computeJointTorqueRegressor`` call.
-        update_us: One :meth:`AdaptiveSaturatedController.update` call.
+        update_us: One :meth:`AdaptiveSaturatedController.update`, over all recorded samples.
         update_ratio: ``update_us / regressor_us``.
-        sim_real_time_factor: Simulated seconds per wall second of the default scenario (controller,
-            plant and logging), median of ``sim_runs`` runs.
-        slotine_li_us: One call of the controller's regressor Y(q, q̇, ω, ω̇) of (8), part of update().
-        model_reference_us: One ``ModelReference.derivative`` (η̇ of (16)); update() runs it only
-            once the bounds have bound (η ≠ 0 or δ ≠ 0).
-        samples: Number of recorded states the timings cycle through.
-        saturated_fraction: Fraction of those states in which some |v_i| > ū_i (the bounds bind).
+        sim_real_time_factor: Simulated seconds per wall second of the scenario (median of ``sim_runs``).
+        slotine_li_us: One call of the controller's regressor Y(q, q̇, ω, ω̇) of (8).
+        model_reference_us: One ``ModelReference.derivative`` (η̇ of (16)).
+        samples: Number of recorded states.
+        saturated_fraction: Fraction of samples in which a bound binds (δ ≠ 0).
         sim_seconds: Simulated time of each real-time-factor run, in s.
-        scenario: ``"default"`` (the robot's default scenario) or ``"binding"`` (its
-            ``<robot>_binding`` scenario, where the bounds bind and ``proposed`` solves its loop).
+        scenario: ``"default"`` or ``"binding"`` (the robot's ``<robot>_binding`` scenario).
+        kernel: ``"numba"`` or ``"numpy"`` (:mod:`elbowsat.controllers.kernels`).
+        full_path_fraction: Fraction of samples on the full path (model reference (16) and loop solve).
+        shortcut_us: update() on the samples that take the shortcut.
+        binding_us: update() on the samples where a bound binds.
+        recovery_us: update() after the first binding, on the samples where no bound binds.
+        pinocchio_us: Pinocchio's calls in one sample of the path broken down (2 regressors; + D0⁻¹, C0).
+        loop_solve_us: The fixed point of the loop (24)–(26)–(15)–(16), compiled kernel only.
+        implicit_step_us: The implicit step of (16), (27) and (28), compiled kernel only.
+        rest_us: The rest of update(): Python, checks, Y of (8) from the two calls, the maps of (16).
+        breakdown_path: ``"full"`` (the binding samples) or ``"shortcut"``: the path broken down.
     """
 
     robot: str
@@ -84,37 +98,54 @@ class BenchmarkRecord(NamedTuple):
     saturated_fraction: float
     sim_seconds: float
     scenario: str = "default"
+    kernel: str = "numba"
+    full_path_fraction: float = math.nan
+    shortcut_us: float = math.nan
+    binding_us: float = math.nan
+    recovery_us: float = math.nan
+    pinocchio_us: float = math.nan
+    loop_solve_us: float = math.nan
+    implicit_step_us: float = math.nan
+    rest_us: float = math.nan
+    breakdown_path: str = "shortcut"
+
+    def ratio(self, regime: str) -> float:
+        """``<regime>_us / regressor_us`` for ``"update"``, ``"shortcut"``, ``"binding"`` or ``"recovery"``."""
+        return float(getattr(self, f"{regime}_us")) / self.regressor_us
 
 
 def run_benchmark(
     robots: Iterable[str] = DEFAULT_ROBOTS,
-    repeats: int = 400,
+    repeats: int = 15,
     *,
     batch: int = 50,
     record_seconds: float = 2.0,
     sim_seconds: float = 2.0,
     sim_runs: int = 3,
     progress: Callable[[str], None] | None = None,
-    binding: bool = False,
+    binding: bool | None = None,
+    kernel: str | None = None,
 ) -> list[BenchmarkRecord]:
-    """Benchmark each robot of ``robots`` on its default scenario.
+    """Benchmark each robot of ``robots``.
 
     Args:
         robots: Registered robot names or URDF paths.
-        repeats: Number of timed batches per figure; the figure is their median.
-        batch: Calls per timed batch.
+        repeats: Timed passes over the recorded samples; each figure is a median over them.
+        batch: Calls per timed batch of Y of (8) and of (16).
         record_seconds: Simulated time of the run whose states are replayed, in s.
         sim_seconds: Simulated time of each run that gives the real-time factor, in s.
         sim_runs: Number of those runs; the real-time factor is their median.
         progress: Called with a one-line message (``"panda: update"``) before each stage.
-        binding: Record the robot's ``<robot>_binding`` scenario instead of its default one.
+        binding: True: only the ``<robot>_binding`` scenarios; False: only the default ones;
+            None (default): both, default first.
+        kernel: The controller's kernel (``"numba"``, ``"numpy"``, ``"auto"``); None: ``$ELBOWSAT_KERNEL``.
 
     Returns:
-        One :class:`BenchmarkRecord` per robot, in the order given.
+        One :class:`BenchmarkRecord` per robot and scenario, in the order given.
 
     Raises:
         ValueError: If ``repeats``, ``batch``, ``sim_runs`` or a duration is not positive.
-        elbowsat.ElbowsatError: If a robot or its default scenario cannot be built.
+        elbowsat.ElbowsatError: If a robot or its scenario cannot be built.
     """
     if repeats < 1 or batch < 1 or sim_runs < 1:
         raise ValueError(
@@ -123,7 +154,9 @@ def run_benchmark(
     if not (record_seconds > 0 and sim_seconds > 0):
         raise ValueError(f"record_seconds and sim_seconds must be positive, got {record_seconds}, {sim_seconds}")
     say = progress if progress is not None else (lambda message: None)
-    return [_bench_robot(name, repeats, batch, record_seconds, sim_seconds, sim_runs, say, binding) for name in robots]
+    kinds = (False, True) if binding is None else (bool(binding),)
+    settings = (repeats, batch, record_seconds, sim_seconds, sim_runs, say, kernel)
+    return [_bench_robot(name, kind, *settings) for name in robots for kind in kinds]
 
 
 def _scenario(name: str, duration: float, binding: bool) -> Scenario:
@@ -135,37 +168,103 @@ def _scenario(name: str, duration: float, binding: bool) -> Scenario:
     return Scenario.from_dict(data)
 
 
+@contextmanager
+def _kernel_variable(kernel: str | None) -> Iterator[None]:
+    """``$ELBOWSAT_KERNEL`` set to ``kernel`` inside the block (for the simulator's own controller)."""
+    if kernel is None:
+        yield
+        return
+    before = os.environ.get(KERNEL_VARIABLE)
+    os.environ[KERNEL_VARIABLE] = kernel
+    try:
+        yield
+    finally:
+        if before is None:
+            del os.environ[KERNEL_VARIABLE]
+        else:
+            os.environ[KERNEL_VARIABLE] = before
+
+
 def _bench_robot(
     name: str,
+    binding: bool,
     repeats: int,
     batch: int,
     record_seconds: float,
     sim_seconds: float,
     sim_runs: int,
     say: Callable[[str], None],
-    binding: bool = False,
+    kernel: str | None,
 ) -> BenchmarkRecord:
-    """All the figures of one robot."""
+    """All the figures of one robot on one scenario."""
+    from elbowsat.bench_timing import Timing, clock_overhead_ns, kernel_breakdown, per_call_ns, replay_paths
+
     kind = "binding" if binding else "default"
     say(f"{name}: recording {record_seconds:g} s of its {kind} scenario")
-    scenario = _scenario(name, record_seconds, binding)
-    setup = scenario.build()
-    controller = setup.controller
-    if not isinstance(controller, AdaptiveSaturatedController):
-        # A scenario naming another controller: benchmark the paper's controller anyway.
-        controller = AdaptiveSaturatedController(setup.robot, dt=scenario.dt)
+    with _kernel_variable(kernel):
+        scenario = _scenario(name, record_seconds, binding)
+        setup = scenario.build()
+    built = setup.controller
+    gains = built.gains if isinstance(built, AdaptiveSaturatedController) else None
+    controller = AdaptiveSaturatedController(
+        setup.robot,
+        dt=scenario.dt,
+        torque_limit=built.torque_limit,
+        gains=gains,
+        regressor=built.regressor if isinstance(built, AdaptiveSaturatedController) else "base",
+        kernel=kernel,
+    )
     result = simulate(controller, setup.plant, setup.trajectory, scenario.duration)
     n = result.steps
-    workloads = _workloads(setup.robot, controller, result, max(1, min(batch, n)))
+    s = result.series
+    q, v, q_d, v_d, a_d, p, eta, delta = (
+        np.array(s[key], dtype=float) for key in ("q", "v", "q_d", "v_d", "a_d", "p", "eta", "delta")
+    )
+    states = [(q[k].copy(), v[k].copy(), q_d[k].copy(), v_d[k].copy(), a_d[k].copy()) for k in range(n)]
+    full, binds = replay_paths(controller, states)
+    say(f"{name}: timing the regressor and update() on {n} recorded states, {repeats} passes ({controller.kernel})")
+    model = setup.robot.model
+    data = model.createData()
+    overhead = clock_overhead_ns()
+    regressor_calls = [functools.partial(pin.computeJointTorqueRegressor, model, data, *st[:2], st[4]) for st in states]
+    timing = Timing(overhead)
+    update = controller.update
+    update_calls = [functools.partial(update, *state) for state in states]
+    for _ in range(repeats):
+        timing.add("regressor", per_call_ns(regressor_calls, overhead))
+        controller.reset()
+        timing.add("update", per_call_ns(update_calls, overhead))
+    regressor_us = timing.median_us("regressor")
+    per_sample = timing.per_sample_us("update")
 
-    say(f"{name}: timing the regressor, update(), Y of (8) and (16) on {n} recorded states")
-    regressor_us, update_us, slotine_li_us, model_reference_us = _time_interleaved(workloads, repeats)
+    say(f"{name}: Y of (8) and (16) alone")
+    _, _, _, omega, omega_dot = sliding_errors(p, v - v_d, v_d, a_d, controller.Lambda)  # (7)
+    regressor, derivative = controller.regressor, controller.model_reference.derivative
+    y_calls = [lambda k=k: regressor(q[k], v[k], omega[k], omega_dot[k]) for k in range(min(n, batch * 4))]
+    mr_calls = [lambda k=k: derivative(q[k], v[k], eta[k], delta[k]) for k in range(min(n, batch * 4))]
+    for _ in range(repeats):
+        timing.add("y", per_call_ns(y_calls, overhead))
+        timing.add("mr", per_call_ns(mr_calls, overhead))
+
+    recovered = np.zeros(n, dtype=bool)
+    if binds.any():
+        first = int(np.argmax(binds))
+        recovered[first:] = ~binds[first:]
+    regimes = {
+        "shortcut": _median(per_sample[~full]),
+        "binding": _median(per_sample[binds]),
+        "recovery": _median(per_sample[recovered]),
+    }
+    path = "full" if full.any() else "shortcut"
+    mask = full if full.any() else ~full
+    breakdown = kernel_breakdown(controller, states, mask, bool(full.any()), repeats, overhead)
+    update_us = _median(per_sample)
+    parts = dict(breakdown)
+    parts["rest_us"] = _median(per_sample[mask]) - sum(breakdown.values())
 
     say(f"{name}: simulating {sim_runs} × {sim_seconds:g} s for the real-time factor")
-    rtf = _real_time_factor(name, sim_seconds, sim_runs, binding)
-
-    v_cmd = np.asarray(result.series["v_cmd"])
-    saturated = float(np.mean(np.any(np.abs(v_cmd) > controller.torque_limit, axis=1))) if n else 0.0
+    with _kernel_variable(controller.kernel):
+        rtf = _real_time_factor(name, sim_seconds, sim_runs, binding)
     return BenchmarkRecord(
         robot=str(name),
         nv=int(setup.robot.nv),
@@ -174,140 +273,34 @@ def _bench_robot(
         update_us=update_us,
         update_ratio=update_us / regressor_us,
         sim_real_time_factor=rtf,
-        slotine_li_us=slotine_li_us,
-        model_reference_us=model_reference_us,
+        slotine_li_us=timing.median_us("y"),
+        model_reference_us=timing.median_us("mr"),
         samples=n,
-        saturated_fraction=saturated,
+        saturated_fraction=float(np.mean(binds)) if n else 0.0,
         sim_seconds=float(sim_seconds),
         scenario=kind,
+        kernel=controller.kernel,
+        full_path_fraction=float(np.mean(full)) if n else 0.0,
+        shortcut_us=regimes["shortcut"],
+        binding_us=regimes["binding"],
+        recovery_us=regimes["recovery"],
+        breakdown_path=path,
+        **{key: float(value) for key, value in parts.items()},
     )
 
 
-#: Recorded (q, v, q_d, v_d, a_d) of one sample.
-_State = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-
-
-class _Workload:
-    """Calls to time: consecutive batches of recorded arguments, run by ``run(batch)``.
-
-    Args:
-        run: Makes one call per item of the batch it is given.
-        items: Arguments of the calls, in recorded order.
-        batch: Calls per timed batch; a shorter tail is dropped.
-        reset: Called (untimed) before each pass over ``items``, for a stateful callee.
-    """
-
-    def __init__(
-        self,
-        run: Callable[[Sequence[Any]], None],
-        items: Sequence[Any],
-        batch: int,
-        reset: Callable[[], None] | None = None,
-    ) -> None:
-        self.run = run
-        self.chunks = [items[i : i + batch] for i in range(0, len(items) - batch + 1, batch)]
-        if not self.chunks:
-            raise ValueError("nothing to time: the recorded run has no sample")
-        self.reset = reset if reset is not None else (lambda: None)
-        self.per_call_ns: list[float] = []
-        self._next = 0
-
-    def warm_up(self) -> None:
-        """One untimed pass."""
-        self.reset()
-        for chunk in self.chunks:
-            self.run(chunk)
-        self._next = len(self.chunks)
-
-    def time_batch(self) -> None:
-        """Time the next batch and record its mean time per call."""
-        if self._next == len(self.chunks):
-            self.reset()
-            self._next = 0
-        chunk = self.chunks[self._next]
-        self._next += 1
-        tic = time.perf_counter_ns()
-        self.run(chunk)
-        self.per_call_ns.append((time.perf_counter_ns() - tic) / len(chunk))
-
-    @property
-    def median_us(self) -> float:
-        """Median of the recorded times per call, in µs."""
-        return statistics.median(self.per_call_ns) / 1e3  # [ns] → [µs]
-
-
-def _time_interleaved(workloads: Sequence[_Workload], repeats: int) -> list[float]:
-    """Median time per call of each workload in µs, batches taken in turn (round-robin).
-
-    Interleaving makes a change of machine load shift every figure alike, so the ratios hold.
-    The garbage collector is paused while timing.
-    """
-    for workload in workloads:
-        workload.warm_up()
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        for _ in range(repeats):
-            for workload in workloads:
-                workload.time_batch()
-    finally:
-        if enabled:
-            gc.enable()
-    return [workload.median_us for workload in workloads]
-
-
-def _workloads(
-    robot: Robot, controller: AdaptiveSaturatedController, result: SimulationResult, batch: int
-) -> list[_Workload]:
-    """Pinocchio's regressor, update(), the Slotine–Li Y of (8) and η̇ of (16), on the recorded run."""
-    s = result.series
-    rows = range(result.steps)
-    q, v, q_d, v_d, a_d, p, eta, delta = (
-        np.array(s[key], dtype=float) for key in ("q", "v", "q_d", "v_d", "a_d", "p", "eta", "delta")
-    )
-    _, _, _, omega, omega_dot = sliding_errors(p, v - v_d, v_d, a_d, controller.Lambda)  # (7)
-    # Contiguous, writable per-sample vectors, as a simulator or a robot driver passes them.
-    states = [(q[k].copy(), v[k].copy(), q_d[k].copy(), v_d[k].copy(), a_d[k].copy()) for k in rows]
-    y_args = [(q[k].copy(), v[k].copy(), omega[k].copy(), omega_dot[k].copy()) for k in rows]
-    mr_args = [(q[k].copy(), v[k].copy(), eta[k].copy(), delta[k].copy()) for k in rows]
-
-    model = robot.model
-    data = model.createData()
-    pinocchio_regressor = pin.computeJointTorqueRegressor
-    update = controller.update
-    regressor = controller.regressor
-    derivative = controller.model_reference.derivative
-
-    def run_pinocchio(chunk: Sequence[_State]) -> None:
-        for q_k, v_k, _, _, a_k in chunk:
-            pinocchio_regressor(model, data, q_k, v_k, a_k)
-
-    def run_update(chunk: Sequence[_State]) -> None:
-        for q_k, v_k, q_d_k, v_d_k, a_d_k in chunk:
-            update(q_k, v_k, q_d_k, v_d_k, a_d_k)
-
-    def run_y(chunk: Sequence[tuple[np.ndarray, ...]]) -> None:
-        for q_k, v_k, omega_k, omega_dot_k in chunk:
-            regressor(q_k, v_k, omega_k, omega_dot_k)
-
-    def run_mr(chunk: Sequence[tuple[np.ndarray, ...]]) -> None:
-        for q_k, v_k, eta_k, delta_k in chunk:
-            derivative(q_k, v_k, eta_k, delta_k)
-
-    return [
-        _Workload(run_pinocchio, states, batch),
-        _Workload(run_update, states, batch, reset=controller.reset),  # replayed from reset
-        _Workload(run_y, y_args, batch),
-        _Workload(run_mr, mr_args, batch),
-    ]
+def _median(values: np.ndarray) -> float:
+    """Median of ``values``, NaN if empty."""
+    return float(np.median(values)) if values.size else math.nan
 
 
 def _real_time_factor(name: str, sim_seconds: float, runs: int, binding: bool = False) -> float:
-    """Median over ``runs`` runs of the simulated s per wall s of the default scenario's loop.
+    """Median over ``runs`` runs of the simulated s per wall s of the scenario's loop.
 
     The simulator's own clock covers its loop only (loading the robot is excluded).
     """
     scenario = _scenario(name, sim_seconds, binding)
+    gc.collect()
     return statistics.median(float(scenario.run().meta["real_time_factor"]) for _ in range(runs))
 
 
@@ -318,51 +311,70 @@ def environment() -> dict[str, Any]:
         "python": platform.python_version(),
         "machine": platform.machine(),
         "processor": platform.processor() or platform.machine(),
+        "clock": "time.perf_counter_ns per call, less its own cost",
+        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
 
 
+def _fmt(value: float, digits: int = 2, suffix: str = "") -> str:
+    return "–" if not math.isfinite(value) else f"{value:.{digits}f}{suffix}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    widths = [max(len(row[i]) for row in (header, *rows)) for i in range(len(header))]
+
+    def line(cells: Sequence[str]) -> str:
+        padded = (c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths, strict=True)))
+        return "  ".join(padded)
+
+    return [line(header), "  ".join("-" * w for w in widths), *(line(row) for row in rows)]
+
+
 def format_table(records: Sequence[BenchmarkRecord]) -> str:
-    """A plain-text table of ``records`` and a line on the Panda target.
+    """Two plain-text tables of ``records`` (ratios; breakdown) and a line per Panda target.
 
     Args:
         records: Output of :func:`run_benchmark`.
 
     Returns:
-        The table, lines joined by newlines (no trailing newline).
+        The tables, lines joined by newlines (no trailing newline).
     """
-    header = ("robot", "nv", "ℓ", "regressor µs", "update µs", "ratio", "Y µs", "(16) µs", "bind %", "sim RTF")
+    header: tuple[str, ...] = ("robot", "scenario", "nv", "ℓ", "regressor µs", "update µs", "update", "shortcut")
+    header += ("binding", "recovery", "full path %", "Y µs", "(16) µs", "sim RTF")
     rows = [
         (
             r.robot,
+            r.scenario,
             str(r.nv),
             str(r.n_params),
-            f"{r.regressor_us:.2f}",
-            f"{r.update_us:.2f}",
-            f"{r.update_ratio:.1f}×",
-            f"{r.slotine_li_us:.2f}",
-            f"{r.model_reference_us:.2f}",
-            f"{100 * r.saturated_fraction:.0f}",
-            f"{r.sim_real_time_factor:.1f}",
+            _fmt(r.regressor_us),
+            _fmt(r.update_us),
+            *(_fmt(r.ratio(regime), 1, "×") for regime in ("update", "shortcut", "binding", "recovery")),
+            _fmt(100 * r.full_path_fraction, 0),
+            _fmt(r.slotine_li_us),
+            _fmt(r.model_reference_us),
+            _fmt(r.sim_real_time_factor, 1),
         )
         for r in records
     ]
-    widths = [max(len(row[i]) for row in (header, *rows)) for i in range(len(header))]
-
-    def line(cells: Sequence[str]) -> str:
-        padded = (c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths, strict=True)))
-        return "  ".join(padded)
-
-    lines = [line(header), "  ".join("-" * w for w in widths), *(line(row) for row in rows)]
-    lines.insert(0, f"scenario: {records[0].scenario if records else 'default'}")
+    lines = [f"kernel: {records[0].kernel if records else '?'}", *_table(header, rows), ""]
+    parts = ("pinocchio_us", "loop_solve_us", "implicit_step_us", "rest_us")
+    header2 = ("robot", "scenario", "path", "Pinocchio µs", "loop solve µs", "implicit step µs", "rest µs")
+    rows2 = [(r.robot, r.scenario, r.breakdown_path, *(_fmt(getattr(r, key)) for key in parts)) for r in records]
+    lines += ["One sample broken down (the binding samples where there are some; compiled kernel only):"]
+    lines += _table(header2, rows2)
     lines += [
-        "Medians per call. regressor: pinocchio.computeJointTorqueRegressor; update: the controller's update();",
-        "Y: its Slotine–Li regressor (8); (16): its model reference, skipped by update() until the bounds bind;",
-        "bind %: samples with the bounds binding; sim RTF: simulated s per wall s of the default scenario.",
+        "Medians per call. regressor: pinocchio.computeJointTorqueRegressor; update: the controller's update(),",
+        "as a ratio to it over all samples, on the shortcut, where a bound binds, and after the first binding",
+        "where none binds (recovery); full path %: samples that solve (16) and the loop; Y: the Slotine–Li",
+        "regressor (8); (16): the model reference alone; sim RTF: simulated s per wall s of the scenario.",
     ]
-    target = [r for r in records if r.robot == TARGET_ROBOT]
-    for r in target:
-        verdict = "met" if r.update_ratio <= TARGET_RATIO else "not met"
-        lines.append(
-            f"target update ≤ {TARGET_RATIO:g}× regressor on {TARGET_ROBOT}: {verdict} ({r.update_ratio:.1f}×)"
-        )
+    for r in records:
+        for (scenario, regime), bound in TARGETS.items():
+            if r.robot == TARGET_ROBOT and r.scenario == scenario:
+                ratio = r.ratio(regime)
+                verdict = "met" if ratio <= bound else "not met"
+                lines.append(
+                    f"target {regime} ≤ {bound:g}× regressor on {TARGET_ROBOT} ({scenario}): {verdict} ({ratio:.1f}×)"
+                )
     return "\n".join(lines)

@@ -99,6 +99,11 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--binding", action="store_true", help="replay each robot's <robot>_binding scenario, where the bounds bind"
     )
+    bench.add_argument("--default-only", action="store_true", help="replay only the default scenarios")
+    bench.add_argument("--kernel", choices=("auto", "numba", "numpy"), help="proposed's kernel (default: auto)")
+    bench.add_argument(
+        "--scaling", action="store_true", help="also time generated serial chains of 2-30 joints (overhead vs nv)"
+    )
     bench.set_defaults(handler=_bench)
     return parser
 
@@ -334,10 +339,22 @@ def _bench(args: argparse.Namespace) -> int:
 
     robots = tuple(args.robot) if args.robot else ("planar_elbow", "ur5", "panda")
     report: Callable[[str], None] = lambda text: print(text, file=sys.stderr)  # noqa: E731
-    records = bench.run_benchmark(robots=robots, progress=report, binding=args.binding)
+    binding = True if args.binding else (False if args.default_only else None)
+    records = bench.run_benchmark(robots=robots, progress=report, binding=binding, kernel=args.kernel)
     print(bench.format_table(records))
+    scaling = []
+    if args.scaling:
+        from elbowsat import bench_scaling
+
+        kernels = None if args.kernel in (None, "auto") else (args.kernel,)
+        scaling = bench_scaling.run_scaling(kernels=kernels, progress=report)
+        print()
+        print(bench_scaling.format_scaling(scaling))
     if args.json is not None:
-        write_json(args.json, [r._asdict() for r in records])
+        content: Any = [r._asdict() for r in records]
+        if args.scaling:
+            content = {"records": content, "scaling": [r._asdict() for r in scaling]}
+        write_json(args.json, content)
     return EXIT_OK
 
 
