@@ -83,6 +83,7 @@ class BenchmarkRecord(NamedTuple):
         implicit_step_us: The implicit step of (16), (27) and (28), compiled kernel only.
         rest_us: The rest of update(): Python, checks, Y of (8) from the two calls, the maps of (16).
         breakdown_path: ``"full"`` (the binding samples) or ``"shortcut"``: the path broken down.
+        sim_step_us: One step of the simulator (controller, plant, log), ``dt / sim_real_time_factor``.
     """
 
     robot: str
@@ -108,9 +109,10 @@ class BenchmarkRecord(NamedTuple):
     implicit_step_us: float = math.nan
     rest_us: float = math.nan
     breakdown_path: str = "shortcut"
+    sim_step_us: float = math.nan
 
     def ratio(self, regime: str) -> float:
-        """``<regime>_us / regressor_us`` for ``"update"``, ``"shortcut"``, ``"binding"`` or ``"recovery"``."""
+        """``<regime>_us / regressor_us``; ``regime`` is update, shortcut, binding, recovery or sim_step."""
         return float(getattr(self, f"{regime}_us")) / self.regressor_us
 
 
@@ -285,6 +287,7 @@ def _bench_robot(
         binding_us=regimes["binding"],
         recovery_us=regimes["recovery"],
         breakdown_path=path,
+        sim_step_us=1e6 * scenario.dt / rtf,
         **{key: float(value) for key, value in parts.items()},
     )
 
@@ -340,7 +343,7 @@ def format_table(records: Sequence[BenchmarkRecord]) -> str:
         The tables, lines joined by newlines (no trailing newline).
     """
     header: tuple[str, ...] = ("robot", "scenario", "nv", "ℓ", "regressor µs", "update µs", "update", "shortcut")
-    header += ("binding", "recovery", "full path %", "Y µs", "(16) µs", "sim RTF")
+    header += ("binding", "recovery", "full path %", "Y µs", "(16) µs", "sim RTF", "sim step")
     rows = [
         (
             r.robot,
@@ -354,6 +357,7 @@ def format_table(records: Sequence[BenchmarkRecord]) -> str:
             _fmt(r.slotine_li_us),
             _fmt(r.model_reference_us),
             _fmt(r.sim_real_time_factor, 1),
+            _fmt(r.ratio("sim_step"), 1, "×"),
         )
         for r in records
     ]
@@ -367,7 +371,8 @@ def format_table(records: Sequence[BenchmarkRecord]) -> str:
         "Medians per call. regressor: pinocchio.computeJointTorqueRegressor; update: the controller's update(),",
         "as a ratio to it over all samples, on the shortcut, where a bound binds, and after the first binding",
         "where none binds (recovery); full path %: samples that solve (16) and the loop; Y: the Slotine–Li",
-        "regressor (8); (16): the model reference alone; sim RTF: simulated s per wall s of the scenario.",
+        "regressor (8); (16): the model reference alone; sim RTF: simulated s per wall s of the scenario;",
+        "sim step: one simulator step (controller, plant, log) as a ratio to the regressor call.",
     ]
     for r in records:
         for (scenario, regime), bound in TARGETS.items():

@@ -1,8 +1,9 @@
 r"""How update()'s cost above Pinocchio's own grows with nv, on generated serial chains of 2–30 joints.
 
 :func:`serial_chain` builds an arm programmatically (no URDF file): revolute joints about z, y, x in
-turn, 0.25 m apart, with masses that taper from 2 kg to 0.5 kg and effort limits of 100 N·m.
-For each chain and kernel, :func:`run_scaling` times, per call and in one process,
+turn, 0.25 m apart, with masses that taper from 2 kg to 0.5 kg, and effort limits of 10⁴ N·m, high
+enough that gravity alone never makes them bind on 30 joints. For each chain and kernel,
+:func:`run_scaling` times, per call and in one process,
 
 - one ``computeJointTorqueRegressor`` call (the unit of the ratios),
 - the Pinocchio calls of one sample: the regressor's two on the shortcut, plus D0⁻¹ and C0 of (16)
@@ -47,7 +48,7 @@ def serial_chain(n: int) -> pin.Model:
     parent = 0
     for i in range(n):
         placement = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.25 if i else 0.0]))
-        limits = (np.array([100.0]), np.array([3.0]), np.array([-2.9]), np.array([2.9]))
+        limits = (np.array([1e4]), np.array([3.0]), np.array([-2.9]), np.array([2.9]))
         joint = model.addJoint(parent, axes[i % 3](), placement, f"joint{i + 1}", *limits)
         mass = 2.0 - 1.5 * i / max(n - 1, 1)
         inertia = pin.Inertia(mass, np.array([0.01, 0.0, 0.125]), mass * np.diag([0.012, 0.012, 0.004]))

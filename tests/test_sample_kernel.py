@@ -232,3 +232,19 @@ def test_kernel_selection(monkeypatch, elbow):
 def test_import_elbowsat_does_not_import_numba():
     code = "import sys, elbowsat; sys.exit('numba' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
+
+
+def test_the_paper_regressor_through_the_kernel(reference):
+    """A regressor other than Slotine–Li's two calls: the kernel takes its Y as it is."""
+    inputs = reference["planar_elbow_binding"]
+    data = load_scenario("planar_elbow_binding").to_dict()
+    data["duration"] = 0.01
+    setup = Scenario.from_dict(data).build()
+    c0 = setup.controller
+    pair = [
+        AdaptiveSaturatedController(setup.robot, dt=c0.dt, torque_limit=c0.torque_limit, regressor="paper", kernel=k)
+        for k in ("numpy", "numba")
+    ]
+    (u_a, states), (u_b, _) = (_replay(c, inputs) for c in pair)
+    assert any(np.any(s.delta != 0) for s in states)
+    np.testing.assert_allclose(u_b, u_a, rtol=RTOL, atol=RTOL * np.abs(u_a).max())

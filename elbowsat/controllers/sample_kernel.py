@@ -149,15 +149,14 @@ def _law(plus, minus, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last, fla
     o_Psi0_inv, o_limit, o_leak, o_gain = 2 * n, 3 * n, 4 * n, 4 * n + ell
     o_cols, o_s = 4 * n + 2 * ell, 4 * n + 3 * ell
     r = consts[consts.shape[0] - 6 * n :]
-    Y, z, held, Y_theta, Y_held = np.empty((n, ell)), np.empty(n), np.empty(n), np.zeros(n), np.zeros(ell)
+    z, held, Y_theta, Y_held = np.empty(n), np.empty(n), np.zeros(n), np.zeros(ell)
     for i in range(n):
         z[i] = r[i] - eta[i]  # (20)
         held[i] = (z[i] + eta[i]) - eta[i]  # r − η⁺ of (27) with η⁺ = η, for the shortcut
-    for j in range(ell):  # Y of (8), (plus − minus)[:, cols], with Y θ̂ and Yᵀ(r − η) in the same pass
+    for j in range(ell):  # Y θ̂ and Yᵀ(r − η) with Y of (8), (plus − minus)[:, cols], not stored
         column, theta_j, s = int(consts[o_cols + j]) if polarized else j, theta[j], 0.0
         for i in range(n):
             y = plus[i, column] - minus[i, column] if polarized else plus[i, column]
-            Y[i, j] = y
             Y_theta[i] += y * theta_j
             s += y * held[i]
         Y_held[j] = s
@@ -171,6 +170,11 @@ def _law(plus, minus, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last, fla
     if not (at_rest and not binding):
         if not full:
             return _NEEDS_MAPS
+        Y = np.empty((n, ell))
+        for i in range(n):
+            for j in range(ell):
+                column = int(consts[o_cols + j]) if polarized else j
+                Y[i, j] = plus[i, column] - minus[i, column] if polarized else plus[i, column]
         return _full(Y, z, v_free, u_free, eta, theta, consts, out, Minv, C0, zeta_hat, Phi_last, flags)
     finite = True
     for i in range(n):  # the shortcut: Φ = 0, v = v_free, δ = 0, η stays
