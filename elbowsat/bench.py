@@ -82,7 +82,7 @@ class BenchmarkRecord(NamedTuple):
         loop_solve_us: The fixed point of the loop (24)–(26)–(15)–(16), compiled kernel only.
         implicit_step_us: The implicit step of (16), (27) and (28), compiled kernel only.
         rest_us: The rest of update(): Python, checks, Y of (8) from the two calls, the maps of (16).
-        breakdown_path: ``"full"`` (the binding samples) or ``"shortcut"``: the path broken down.
+        breakdown_path: ``"full"`` (the full-path samples) or ``"shortcut"``: the path broken down.
         sim_step_us: One step of the simulator (controller, plant, log), ``dt / sim_real_time_factor``.
     """
 
@@ -365,7 +365,7 @@ def format_table(records: Sequence[BenchmarkRecord]) -> str:
     parts = ("pinocchio_us", "loop_solve_us", "implicit_step_us", "rest_us")
     header2 = ("robot", "scenario", "path", "Pinocchio µs", "loop solve µs", "implicit step µs", "rest µs")
     rows2 = [(r.robot, r.scenario, r.breakdown_path, *(_fmt(getattr(r, key)) for key in parts)) for r in records]
-    lines += ["One sample broken down (the binding samples where there are some; compiled kernel only):"]
+    lines += ["One sample broken down, in µs (the full-path samples where there are some; compiled kernel only):"]
     lines += _table(header2, rows2)
     lines += [
         "Medians per call. regressor: pinocchio.computeJointTorqueRegressor; update: the controller's update(),",

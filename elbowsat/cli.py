@@ -97,7 +97,7 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--robot", action="append", help="robot to benchmark (repeatable; default: all three)")
     bench.add_argument("--json", type=Path, help="also write the records as JSON")
     bench.add_argument(
-        "--binding", action="store_true", help="replay each robot's <robot>_binding scenario, where the bounds bind"
+        "--binding", action="store_true", help="replay only each robot's <robot>_binding scenario (default: both)"
     )
     bench.add_argument("--default-only", action="store_true", help="replay only the default scenarios")
     bench.add_argument("--kernel", choices=("auto", "numba", "numpy"), help="proposed's kernel (default: auto)")
