@@ -57,14 +57,17 @@ def _state_strategy(nv, magnitude):
 def _check_bounded(controller, samples):
     controller.reset()
     limit = controller.torque_limit
-    for k, (q, v, q_d, v_d, a_d) in enumerate(samples):
+    for q, v, q_d, v_d, a_d in samples:
+        before = controller.state
         try:
             with np.errstate(over="ignore", invalid="ignore"):
                 u = controller.update(q, v, q_d, v_d, a_d)
         except elbowsat.NonFiniteError:
-            # the literal law may blow up after saturating (ERRATA 9); then it returns no torque at all,
-            # but never on the first sample from reset, whose state is finite and zero
-            assert k > 0
+            # a next state that would not be finite (inputs near 1e150, or literal's blow-up, ERRATA 9)
+            # raises with no torque at all and leaves the controller as it was (issue 10, item 6)
+            after = controller.state
+            for field in ("u", "v", "eta", "theta_hat"):
+                np.testing.assert_array_equal(getattr(after, field), getattr(before, field))
             return
         assert np.all(np.isfinite(u))
         assert np.all(np.abs(u) <= limit)
