@@ -41,7 +41,6 @@ class CompiledSample:
         n, ell = c.nv, c.regressor.count
         self._n, self._ell = n, ell
         self._same_space = c.model.nq == c.model.nv
-        self._shapes = ((c.model.nq,), (n,), (c.model.nq,), (n,), (n,))
         self._zero = np.zeros(n)
         regressor = c.regressor
         polarized = isinstance(regressor, SlotineLiRegressor)
@@ -76,16 +75,13 @@ class CompiledSample:
     ) -> NDArray[np.float64]:
         """One sample; the arguments and the result are those of :meth:`Controller.update`."""
         c, consts = self.controller, self._consts
-        if (  # float vectors of the right lengths already: no conversion, p = q − q_d
-            type(q) is type(v) is type(q_d) is type(v_d) is type(a_d) is _ARRAY
-            and q.dtype is v.dtype is q_d.dtype is v_d.dtype is a_d.dtype is _FLOAT
-            and (q.shape, v.shape, q_d.shape, v_d.shape, a_d.shape) == self._shapes
-            and self._same_space
-        ):
-            _errors(q, q_d, v, v_d, a_d, consts)  # (4), (5), (7)
-        else:
-            q, v, q_d, v_d, a_d = c._inputs(q, v, q_d, v_d, a_d)
-            _errors(c.tracking_error(q, q_d), self._zero, v, v_d, a_d, consts)
+        try:  # contiguous float vectors of the right lengths, and nq = nv: p = q − q_d at once
+            ready = self._same_space and _errors(q, q_d, v, v_d, a_d, consts, self._n)  # (4), (5), (7)
+        except TypeError:  # lists, other dtypes, strided or read-only arrays: checked and copied below
+            ready = False
+        if not ready:
+            q, v, q_d, v_d, a_d = (np.array(x, dtype=float) for x in c._inputs(q, v, q_d, v_d, a_d))
+            _errors(np.array(c.tracking_error(q, q_d), dtype=float), self._zero, v, v_d, a_d, consts, self._n)
         if self._polarized:  # the two calls of SlotineLiRegressor, (8)
             model, data, model_no_gravity, data_no_gravity = self._models
             plus = _regressor(model, data, q, self._half_sum, self._omega_dot)
@@ -134,6 +130,4 @@ class CompiledSample:
         u, v, delta = out[n : 2 * n], out[2 * n : 3 * n], out[3 * n : 4 * n]
         return ControllerState(u, v, delta, eta, theta_hat, zeta_projected, Phi)
 
-_ARRAY = np.ndarray
-_FLOAT = np.dtype(np.float64)
 _regressor = pin.computeJointTorqueRegressor

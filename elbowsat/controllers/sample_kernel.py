@@ -36,10 +36,18 @@ __all__: list[str] = []
 _DONE, _NEEDS_MAPS, _NON_FINITE = 0, 1, 2
 
 
-@njit(cache=True)
-def _errors(a, b, v, v_d, a_d, consts):  # pragma: no cover
-    """r, ω, ω̇, (q̇ + ω)/2, (q̇ + ω)/2 − ω into the tail of ``consts``, from p = a − b (sliding_errors)."""
-    n = v.shape[0]
+#: Signature of :func:`_errors`: C-contiguous float vectors only; anything else raises TypeError.
+_ERRORS_SIGNATURE = "boolean(" + "float64[::1], " * 6 + "int64)"
+
+
+@njit(_ERRORS_SIGNATURE, cache=True)
+def _errors(a, b, v, v_d, a_d, consts, n):  # pragma: no cover
+    """r, ω, ω̇, (q̇ + ω)/2, (q̇ + ω)/2 − ω into the tail of ``consts``, from p = a − b (sliding_errors).
+
+    Returns False, writing nothing, unless all five vectors have length ``n`` = nv.
+    """
+    if a.shape[0] != n or b.shape[0] != n or v.shape[0] != n or v_d.shape[0] != n or a_d.shape[0] != n:
+        return False
     o = consts.shape[0] - 6 * n
     Lambda, work = consts[o + 5 * n :], consts[o:]
     for i in range(n):
@@ -53,6 +61,7 @@ def _errors(a, b, v, v_d, a_d, consts):  # pragma: no cover
         work[2 * n + i] = a_d[i] - Lambda[i] * p_dot
         work[3 * n + i] = half_sum
         work[4 * n + i] = half_sum - omega
+    return True
 
 
 @njit(cache=True)
