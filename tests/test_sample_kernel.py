@@ -248,3 +248,19 @@ def test_the_paper_regressor_through_the_kernel(reference):
     (u_a, states), (u_b, _) = (_replay(c, inputs) for c in pair)
     assert any(np.any(s.delta != 0) for s in states)
     np.testing.assert_allclose(u_b, u_a, rtol=RTOL, atol=RTOL * np.abs(u_a).max())
+
+
+def test_inputs_of_any_form_reach_the_kernel(elbow):
+    """Lists, ints, read-only and strided arrays: checked, converted, and the same torque as numpy's."""
+    pair = [AdaptiveSaturatedController(elbow, kernel=k) for k in ("numpy", "numba")]
+    grid = np.arange(20.0).reshape(10, 2) / 10.0
+    readonly = np.array([0.3, -0.2])
+    readonly.setflags(write=False)
+    for args in (
+        ([0.1, 0.2], [0, 1], [0, 0], [0, 0], [0, 0]),
+        (grid[:, 0][:2], grid[:, 1][:2], readonly, np.zeros(2, dtype=np.float32), np.array([1, 2])),
+    ):
+        u = [c.update(*args) for c in pair]
+        np.testing.assert_allclose(u[1], u[0], rtol=1e-12, atol=1e-12)
+    with pytest.raises(elbowsat.ShapeError, match="q_d must have length 2"):
+        pair[1].update([0.1, 0.2], [0, 0], [0, 0, 0], [0, 0], [0, 0])
