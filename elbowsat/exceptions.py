@@ -92,3 +92,7 @@ class SchedulerError(ElbowsatError, ConnectionError):
 
 class SweepAbortedError(ElbowsatError, RuntimeError):
     """A sweep stopped before its end (a worker process died, the scheduler was lost); rerunning it resumes."""
+
+
+class KernelError(ElbowsatError, ValueError):
+    """An unknown compute kernel was asked for (``kernel=`` or the ``ELBOWSAT_KERNEL`` variable)."""
