@@ -88,6 +88,18 @@ def _parser() -> argparse.ArgumentParser:
     replay.add_argument("--html", type=Path, metavar="FILE", help="write a self-contained page instead of serving live")
     replay.add_argument("--speed", type=float, default=1.0, metavar="X", help="playback speed (default: 1, real time)")
     replay.add_argument("--loop", action="store_true", help="play the run again and again")
+    replay.add_argument(
+        "--mesh",
+        choices=("visual", "collision", "none"),
+        default="visual",
+        help="draw the URDF's visual meshes (default), its collision meshes (lighter pages), or none",
+    )
+    replay.add_argument(
+        "--host",
+        default="127.0.0.1",
+        metavar="ADDRESS",
+        help="live only: address of the page server (default: 127.0.0.1; another address shares the replay, with a warning)",
+    )
     replay.set_defaults(handler=_replay)
 
     robots = commands.add_parser("robots", help="list the registered robots")
@@ -296,9 +308,9 @@ def _replay(args: argparse.Namespace) -> int:
         warnings.simplefilter("ignore")
         warnings.simplefilter("always", UserWarning)
         if args.html is not None:
-            page = replay(args.run, html=args.html, speed=args.speed, loop=args.loop)
+            page = replay(args.run, html=args.html, speed=args.speed, loop=args.loop, mesh=args.mesh)
         else:
-            live = replay(args.run, speed=args.speed, loop=args.loop, block=False)
+            live = replay(args.run, speed=args.speed, loop=args.loop, block=False, mesh=args.mesh, host=args.host)
     for warning in caught:  # missing meshes, a truncated run: one line each
         print(f"elbowsat: warning: {str(warning.message).splitlines()[0]}", file=sys.stderr)
     if args.html is not None:

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import gzip
+import json
 import math
 import os
 import re
@@ -38,12 +40,6 @@ from elbowsat.replay import FPS, LiveReplay
 
 ROOT = Path(__file__).resolve().parent.parent
 FIGURES = ROOT / "docs" / "figures" / "replay"
-#: One drawing command of meshcat's static page.
-COMMAND = re.compile(
-    r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)\s*'
-    r"\.then\(res => res\.arrayBuffer\(\)\)\s*"
-    r"\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);"
-)
 #: Chromium without a GPU: WebGL through SwiftShader, no network, no first-run chores.
 CHROMIUM_FLAGS = (
     "--headless",
@@ -100,11 +96,26 @@ MISSING_MESHES_URDF = """<?xml version="1.0"?>
 # --- helpers -----------------------------------------------------------------------------------
 
 
+def _payload(page: str) -> tuple[dict, bytes]:
+    """The manifest and the inflated buffer of a report page."""
+    manifest = json.loads(re.search(r'id="elbowsat-manifest">(.*?)</script>', page, re.S).group(1))
+    payload = re.search(r'id="elbowsat-payload">(.*?)</script>', page, re.S).group(1)
+    return manifest, gzip.decompress(base64.b64decode(payload))
+
+
 def _commands(page: str) -> list[dict]:
-    """The drawing commands embedded in a page, decoded."""
+    """The drawing commands embedded in a page, decoded, in drawing order."""
     import umsgpack
 
-    return [umsgpack.unpackb(base64.b64decode(blob)) for blob in COMMAND.findall(page)]
+    manifest, buffer = _payload(page)
+    return [umsgpack.unpackb(b"".join(buffer[o : o + n] for o, n in segments)) for segments in manifest["commands"]]
+
+
+def _report(page: str) -> dict:
+    """The plots' data of a report page."""
+    manifest, buffer = _payload(page)
+    offset, size = manifest["report"]
+    return json.loads(buffer[offset : offset + size].decode("utf-8"))
 
 
 def _animation(page: str) -> dict:
@@ -122,14 +133,20 @@ def _tracks(page: str) -> dict[str, dict[str, list]]:
 
 def _without_robots(page: str) -> str:
     """The same page with no robot, ghost, path or label, and no animation: an empty scene, same camera."""
-    import umsgpack
+    from elbowsat.viz.page import pack_commands
 
-    def keep(match: re.Match[str]) -> str:
-        command = umsgpack.unpackb(base64.b64decode(match.group(1)))
-        drawn = command["type"] == "set_object" and command["path"].startswith("/meshcat/")
-        return "" if drawn or command["type"] == "set_animation" else match.group(0)
-
-    return COMMAND.sub(keep, page)
+    manifest, buffer = _payload(page)
+    offset, size = manifest["report"]
+    kept = [
+        c
+        for c in _commands(page)
+        if not (c["type"] == "set_object" and c["path"].startswith("/meshcat/")) and c["type"] != "set_animation"
+    ]
+    packed, new = pack_commands(kept)
+    new["report"] = [len(packed), size]
+    payload = base64.b64encode(gzip.compress(bytes(packed) + buffer[offset : offset + size])).decode("ascii")
+    page = re.sub(r'(id="elbowsat-manifest">).*?(</script>)', lambda m: m.group(1) + json.dumps(new) + m.group(2), page, flags=re.S)
+    return re.sub(r'(id="elbowsat-payload">).*?(</script>)', lambda m: m.group(1) + payload + m.group(2), page, flags=re.S)
 
 
 def _save_run(folder: Path, robot: str, q: np.ndarray, q_d: np.ndarray, dt: float, **meta: object) -> Path:
@@ -252,7 +269,8 @@ def test_page_is_self_contained(page):
     assert not re.search(r"<script[^>]*\bsrc\s*=", text, re.IGNORECASE)
     assert not re.search(r"<link\b", text, re.IGNORECASE)
     urls = set(re.findall(r"https?://[^\s\"'<>)]+", text))
-    assert {url for url in urls if not url.startswith("http://www.w3.org/")} == set()
+    allowed = ("http://www.w3.org/", "https://github.com/leeoniya/uPlot")  # XML namespaces; uPlot's licence banner
+    assert {url for url in urls if not url.startswith(allowed)} == set()
     assert "<title>planar_elbow · proposed · elbowsat replay</title>" in text
 
 
@@ -287,6 +305,7 @@ def test_animation_plays_on_the_runs_time_base(page, run_dir):
     times = np.array([key["time"] for key in keys]) / FPS
     assert times[0] == 0.0 and times[-1] == pytest.approx(run.t[-1] - run.t[0], abs=1e-9)
     assert len(keys) <= 30 * (run.t[-1] - run.t[0]) + 2  # decimated from 1000 samples
+    assert np.diff(times).min() >= 1 / FPS - 0.0011  # never denser than fps; sparser where the motion is straight
     robot = elbowsat.load_robot("planar_elbow")
     model, data = robot.model, robot.model.createData()
     visual = robot.visual_model
@@ -318,19 +337,22 @@ def test_speed_and_loop(run_dir, tmp_path):
     animation = _animation(text)
     assert {entry["clip"]["fps"] for entry in animation["animations"]} == {60.0}  # run time / 2
     assert animation["options"]["repetitions"] == math.inf
-    assert "parseFloat(match[1]) / 2.0" in text  # #t= is in run time
+    report = _report(text)
+    assert report["speed"] == 2.0 and report["loop"] is True  # the page's clock: run time × speed
 
 
 def test_long_runs_are_decimated_and_the_page_stays_small(tmp_path):
-    """A 60 s run sampled at 1 kHz: 30 key frames per second, and a page of about 2 MB."""
+    """A 60 s run sampled at 1 kHz: at most 30 key frames per second, and a page well under 4 MB."""
     steps = 60_001
     s = np.linspace(0.0, 1.0, steps)[:, None]
     q_d = np.hstack([np.sin(6 * np.pi * s), np.cos(4 * np.pi * s)])
     run = _save_run(tmp_path / "long", "planar_elbow", q_d + 0.01, q_d, 0.001)
     page = elbowsat.replay(run, html=tmp_path / "long.html")
     keys = _tracks(page.read_text(encoding="utf-8"))["/meshcat/proposed/robot/visuals/link1_0"][".position"]
-    assert 60 * 30 <= len(keys) <= 60 * 30 + 2
+    assert 60 <= len(keys) <= 60 * 30 + 2
     assert page.stat().st_size < 4e6
+    report = _report(page.read_text(encoding="utf-8"))
+    assert len(report["x"]) <= 2 * 800  # the plots' min-max decimation
 
 
 def test_comparison_has_one_labelled_robot_per_controller_on_one_time_base(comparison_page):

@@ -1,0 +1,260 @@
+"""Figures of a run, matching the paper's Figs 2–6. Imports matplotlib; ``import elbowsat`` does not.
+
+Each ``plot_*`` function takes a :class:`~elbowsat.result.SimulationResult`, draws on the given
+axes (one per joint) or on a new figure, and returns the figure and its axes. No pyplot state is
+used, so the functions work headless.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from elbowsat.io import atomic_write
+from elbowsat.result import SimulationResult
+
+__all__ = [
+    "COMPARISON_FIGURES",
+    "FIGURES",
+    "plot_comparison_error",
+    "plot_comparison_positions",
+    "plot_comparison_torques",
+    "plot_controls",
+    "plot_estimates",
+    "plot_filtered_error",
+    "plot_positions",
+    "plot_velocities",
+    "save_comparison_figures",
+    "save_figures",
+]
+
+
+def _joint_axes(nv: int, axes: Sequence[Axes] | None, title: str) -> tuple[Figure, list[Axes]]:
+    if axes is not None:
+        if len(axes) != nv:
+            raise ValueError(f"need {nv} axes, one per joint, got {len(axes)}")
+        figure = axes[0].figure
+        return figure, list(axes)  # type: ignore[return-value]
+    cols = 1 if nv <= 3 else 2
+    rows = math.ceil(nv / cols)
+    figure = Figure(figsize=(6.4 * cols / 1.3, 1.9 * rows + 0.8), layout="constrained")
+    grid = figure.subplots(rows, cols, sharex=True, squeeze=False)
+    flat = list(grid.ravel())
+    for extra in flat[nv:]:
+        extra.set_visible(False)
+    figure.suptitle(title)
+    for ax in flat[max(nv - cols, 0) : nv]:
+        ax.set_xlabel("t [s]")
+    return figure, flat[:nv]
+
+
+def _names(result: SimulationResult) -> list[str]:
+    names = result.meta.get("joint_names")
+    nv = result.series["v"].shape[1]
+    return list(names) if names and len(names) == nv else [f"joint {i + 1}" for i in range(nv)]
+
+
+def plot_positions(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
+    """Fig. 2: positions q_i against the desired q_d,i (tracking error p_i when nq ≠ nv)."""
+    t, q, q_d = result.series["t"], result.series["q"], result.series["q_d"]
+    same = q.shape[1] == result.series["v"].shape[1]
+    figure, axs = _joint_axes(result.series["v"].shape[1], axes, "Positions" if same else "Tracking error p")
+    for i, (ax, name) in enumerate(zip(axs, _names(result), strict=True)):
+        if same:
+            ax.plot(t, q_d[:, i], "--", color="0.4", label="desired")
+            ax.plot(t, q[:, i], label="actual")
+            ax.set_ylabel(f"q{i + 1} [rad]")
+        else:
+            ax.plot(t, result.series["p"][:, i])
+            ax.set_ylabel(f"p{i + 1} [rad]")
+        ax.set_title(name, fontsize="small")
+    if same:
+        axs[0].legend(fontsize="small")
+    return figure, axs
+
+
+def plot_velocities(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
+    """Fig. 3: velocities q̇_i against the desired q̇_d,i."""
+    t, v, v_d = result.series["t"], result.series["v"], result.series["v_d"]
+    figure, axs = _joint_axes(v.shape[1], axes, "Velocities")
+    for i, (ax, name) in enumerate(zip(axs, _names(result), strict=True)):
+        ax.plot(t, v_d[:, i], "--", color="0.4", label="desired")
+        ax.plot(t, v[:, i], label="actual")
+        ax.set_ylabel(f"q̇{i + 1} [rad/s]")
+        ax.set_title(name, fontsize="small")
+    axs[0].legend(fontsize="small")
+    return figure, axs
+
+
+def plot_controls(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
+    """Fig. 4: controls u_i against their bounds ±ū_i, with the required v_i before saturation."""
+    t, u, v_cmd = result.series["t"], result.series["u"], result.series["v_cmd"]
+    limit = result.torque_limit
+    figure, axs = _joint_axes(u.shape[1], axes, "Controls")
+    for i, (ax, name) in enumerate(zip(axs, _names(result), strict=True)):
+        span = 1.6 * limit[i]
+        ax.plot(t, np.clip(v_cmd[:, i], -span, span), color="0.7", lw=0.8, label="v (before saturation)")
+        ax.plot(t, u[:, i], label="u")
+        for sign in (-1, 1):
+            ax.axhline(sign * limit[i], color="tab:red", ls=":", lw=1.0, label="±ū" if sign > 0 else None)
+        ax.set_ylabel(f"u{i + 1} [N·m]")
+        ax.set_title(name, fontsize="small")
+    axs[0].legend(fontsize="small")
+    return figure, axs
+
+
+def plot_estimates(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
+    """Fig. 5: parameter estimates θ̂ (above) and the robust estimate ζ̂ (below)."""
+    t, theta, zeta = result.series["t"], result.series["theta_hat"], result.series["zeta_hat"]
+    if axes is None:
+        figure = Figure(figsize=(6.4, 5.0), layout="constrained")
+        axs = list(figure.subplots(2, 1, sharex=True))
+        figure.suptitle("Estimates")
+    else:
+        figure, axs = axes[0].figure, list(axes)  # type: ignore[assignment]
+    names = result.meta.get("controller_settings", {}).get("parameter_names")
+    for j in range(theta.shape[1]):
+        label = names[j] if names and theta.shape[1] <= 8 else None
+        axs[0].plot(t, theta[:, j], lw=1.0, label=label)
+    axs[0].set_ylabel("θ̂")
+    if theta.shape[1] and theta.shape[1] <= 8 and names:
+        axs[0].legend(fontsize="x-small", ncol=2)
+    axs[1].plot(t, zeta, color="tab:purple")
+    axs[1].set_ylabel("ζ̂")
+    axs[1].set_xlabel("t [s]")
+    return figure, axs
+
+
+def plot_filtered_error(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
+    """Fig. 6: the filtered error r_i of (5) and the auxiliary state η_i of (16)."""
+    t, r, eta = result.series["t"], result.series["r"], result.series["eta"]
+    figure, axs = _joint_axes(r.shape[1], axes, "Filtered error r and auxiliary state η")
+    for i, (ax, name) in enumerate(zip(axs, _names(result), strict=True)):
+        ax.plot(t, r[:, i], label="r")
+        ax.plot(t, eta[:, i], label="η")
+        ax.set_ylabel(f"joint {i + 1} [rad/s]")
+        ax.set_title(name, fontsize="small")
+    axs[0].legend(fontsize="small")
+    return figure, axs
+
+
+#: File name → plotting function, in the paper's order (Figs 2–6).
+FIGURES: dict[str, Callable[[Any], tuple[Figure, Any]]] = {
+    "fig2_positions.png": plot_positions,
+    "fig3_velocities.png": plot_velocities,
+    "fig4_controls.png": plot_controls,
+    "fig5_estimates.png": plot_estimates,
+    "fig6_r_eta.png": plot_filtered_error,
+}
+
+
+def _writer(content: bytes) -> Callable[[IO[bytes]], object]:
+    return lambda handle: handle.write(content)
+
+
+def _save_all(
+    plots: Mapping[str, Callable[[Any], tuple[Figure, Any]]], data: Any, directory: str | os.PathLike[str], dpi: int
+) -> list[Path]:
+    """Draw each of ``plots`` on ``data`` and write it as PNG into ``directory``, atomically."""
+    written = []
+    for name, plot in plots.items():
+        figure, _ = plot(data)
+        buffer = io.BytesIO()
+        figure.savefig(buffer, format="png", dpi=dpi)
+        written.append(atomic_write(Path(directory) / name, _writer(buffer.getvalue())))
+    return written
+
+
+def save_figures(result: SimulationResult, directory: str | os.PathLike[str], dpi: int = 120) -> list[Path]:
+    """Draw Figs 2–6 of ``result`` and write them as PNG into ``directory``, atomically.
+
+    Returns:
+        The paths written, in the order of :data:`FIGURES`.
+    """
+    return _save_all(FIGURES, result, directory, dpi)
+
+
+def _style(name: str, reference: bool) -> dict[str, Any]:
+    return {"label": f"{name} (reference)" if reference else name, "ls": "--" if reference else "-", "lw": 1.2}
+
+
+def plot_comparison_error(results: Mapping[str, SimulationResult], ax: Axes | None = None) -> tuple[Figure, Axes]:
+    """Tracking-error norm ‖p(t)‖ of each controller, on a log scale."""
+    if ax is None:
+        figure = Figure(figsize=(7.0, 4.0), layout="constrained")
+        ax = figure.subplots()
+    else:
+        figure = ax.figure  # type: ignore[assignment]
+    for name, result in results.items():
+        norm = np.linalg.norm(result.series["p"], axis=1)
+        ax.semilogy(result.series["t"], np.maximum(norm, 1e-8), **_style(name, bool(result.meta.get("reference"))))
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("‖p‖ [rad]")
+    ax.set_title("Tracking error")
+    ax.legend(fontsize="small")
+    return figure, ax
+
+
+def plot_comparison_torques(
+    results: Mapping[str, SimulationResult], axes: Sequence[Axes] | None = None
+) -> tuple[Figure, list[Axes]]:
+    """Each joint's torque u_i(t) for every controller, against its bounds ±ū_i."""
+    first = next(iter(results.values()))
+    nv = first.series["u"].shape[1]
+    figure, axs = _joint_axes(nv, axes, "Torques against their bounds")
+    limit = first.torque_limit
+    for name, result in results.items():
+        for i, ax in enumerate(axs):
+            ax.plot(result.series["t"], result.series["u"][:, i], **_style(name, bool(result.meta.get("reference"))))
+    for i, (ax, joint) in enumerate(zip(axs, _names(first), strict=True)):
+        for sign in (-1, 1):
+            ax.axhline(sign * limit[i], color="tab:red", ls=":", lw=1.0)
+        ax.set_ylabel(f"u{i + 1} [N·m]")
+        ax.set_title(joint, fontsize="small")
+    axs[0].legend(fontsize="x-small")
+    return figure, axs
+
+
+def plot_comparison_positions(
+    results: Mapping[str, SimulationResult], axes: Sequence[Axes] | None = None
+) -> tuple[Figure, list[Axes]]:
+    """Each joint's position for every controller against the desired one (error p_i when nq ≠ nv)."""
+    first = next(iter(results.values()))
+    nv = first.series["v"].shape[1]
+    same = first.series["q"].shape[1] == nv
+    figure, axs = _joint_axes(nv, axes, "Positions" if same else "Tracking error p")
+    for i, ax in enumerate(axs):
+        if same:
+            ax.plot(first.series["t"], first.series["q_d"][:, i], color="0.3", ls=":", lw=1.5, label="desired")
+    for name, result in results.items():
+        key = "q" if same else "p"
+        for i, ax in enumerate(axs):
+            ax.plot(result.series["t"], result.series[key][:, i], **_style(name, bool(result.meta.get("reference"))))
+    for i, (ax, joint) in enumerate(zip(axs, _names(first), strict=True)):
+        ax.set_ylabel(f"q{i + 1} [rad]" if same else f"p{i + 1} [rad]")
+        ax.set_title(joint, fontsize="small")
+    axs[0].legend(fontsize="x-small")
+    return figure, axs
+
+
+#: File name → overlay plotting function, for a comparison folder.
+COMPARISON_FIGURES: dict[str, Callable[[Any], tuple[Figure, Any]]] = {
+    "compare_tracking_error.png": plot_comparison_error,
+    "compare_torques.png": plot_comparison_torques,
+    "compare_positions.png": plot_comparison_positions,
+}
+
+
+def save_comparison_figures(
+    results: Mapping[str, SimulationResult], directory: str | os.PathLike[str], dpi: int = 120
+) -> list[Path]:
+    """Draw the overlay figures of a comparison and write them as PNG into ``directory``."""
+    return _save_all(COMPARISON_FIGURES, results, directory, dpi)

@@ -1,0 +1,408 @@
+"""Replay runs in meshcat: live on localhost, or as one self-contained report page.
+
+A replay draws the robot of a run with the meshes of its URDF, moving as the run's q. Beside it
+is what the robot was asked to do: a translucent ghost of the arm at q_d, and the desired
+end-effector path with a marker at the desired tip. A comparison folder (``elbowsat compare``)
+draws one robot per controller, side by side and labelled, on one time base (see
+:mod:`elbowsat.viz.scene`).
+
+Live, the scene and its animation sit in a meshcat server (:mod:`elbowsat.viz.server`) that
+listens on 127.0.0.1 only, unless ``host`` says otherwise, and plays them in every browser that
+opens its URL. With ``html=``, no server is started: the drawing commands are recorded in order
+and written with the run's plots into one page (:mod:`elbowsat.viz.page`), which works offline
+from a file. Open it as ``page.html#t=2.5`` to hold the run at t = 2.5 s.
+
+A URDF whose meshes cannot be found is drawn with spheres at its joints and cylinders between
+them, with a warning that names the missing file. ``package://`` URIs resolve as ROS would
+(:mod:`elbowsat.viz.meshes`). meshcat is imported only when a replay is asked for.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import json
+import math
+import numbers
+import os
+import time
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NamedTuple, overload
+
+import pinocchio as pin
+
+from elbowsat.exceptions import ElbowsatError, ReplayError
+from elbowsat.result import RUN_FILE, SimulationResult, load_result
+from elbowsat.robots import ROBOTS, Robot, load_robot
+from elbowsat.viz import meshes as mesh_files
+from elbowsat.viz.scene import FPS, draw, make_actor, node_name
+from elbowsat.viz.server import LOOPBACK, Server, start_server, stop_server
+
+if TYPE_CHECKING:
+    from elbowsat.compare import ComparisonResult
+
+__all__ = ["FPS", "MESHES", "LiveReplay", "replay"]
+
+#: What ``mesh=`` accepts: the URDF's visual meshes, its collision meshes, or simple shapes.
+MESHES = ("visual", "collision", "none")
+
+#: What :func:`replay` accepts besides a ``ComparisonResult``: a run, runs by label, or a folder.
+RunSource = SimulationResult | Mapping[str, SimulationResult] | str | os.PathLike[str]
+
+
+class LiveReplay:
+    """A replay served by a meshcat server (on 127.0.0.1 unless asked otherwise), until :meth:`close`.
+
+    Every browser that opens :attr:`url` plays the run from its start. The server picks free
+    ports itself (the page from 7000 up, its ZeroMQ socket from 6000 up), so a port in use is
+    skipped and two replays can run at once.
+    """
+
+    def __init__(self, visualizer: Any, server: Server) -> None:
+        self._visualizer = visualizer
+        self._server = server
+        self._closed = False
+
+    @property
+    def url(self) -> str:
+        """Address of the viewer page, for instance ``http://127.0.0.1:7000/static/``."""
+        return self._server.web_url
+
+    @property
+    def pid(self) -> int:
+        """Process id of the server."""
+        return int(self._server.process.pid)
+
+    @property
+    def closed(self) -> bool:
+        """Whether the server has been stopped."""
+        return self._closed
+
+    def wait(self) -> None:
+        """Block until the server stops (Ctrl-C raises :class:`KeyboardInterrupt`)."""
+        while not self._closed and self._server.process.poll() is None:
+            time.sleep(0.2)
+
+    def close(self) -> None:
+        """Stop the server; the page at :attr:`url` stops answering."""
+        if not self._closed:
+            self._visualizer.window.zmq_socket.close(linger=0)
+            stop_server(self._server)
+            self._closed = True
+
+    def __enter__(self) -> LiveReplay:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"LiveReplay({self.url!r}{', closed' if self._closed else ''})"
+
+
+@overload
+def replay(
+    run_or_dir: RunSource | ComparisonResult,
+    html: None = None,
+    speed: float = 1.0,
+    *,
+    loop: bool = False,
+    fps: float = FPS,
+    block: bool = True,
+    mesh: str = "visual",
+    host: str = LOOPBACK,
+) -> LiveReplay: ...
+
+
+@overload
+def replay(
+    run_or_dir: RunSource | ComparisonResult,
+    html: str | os.PathLike[str],
+    speed: float = 1.0,
+    *,
+    loop: bool = False,
+    fps: float = FPS,
+    block: bool = True,
+    mesh: str = "visual",
+    host: str = LOOPBACK,
+) -> Path: ...
+
+
+def replay(
+    run_or_dir: RunSource | ComparisonResult,
+    html: str | os.PathLike[str] | None = None,
+    speed: float = 1.0,
+    *,
+    loop: bool = False,
+    fps: float = FPS,
+    block: bool = True,
+    mesh: str = "visual",
+    host: str = LOOPBACK,
+) -> LiveReplay | Path:
+    """Replay a run, or the runs of a comparison side by side, in meshcat.
+
+    Args:
+        run_or_dir: A run folder (``run.npz``), a comparison folder (``comparison.json``), a
+            :class:`~elbowsat.SimulationResult`, a ``ComparisonResult``, or runs by label.
+        html: Write a self-contained report page (the replay and the run's plots on one time
+            cursor) to this file instead of serving the replay live. Nothing else is written.
+        speed: Playback speed, 1 for real time.
+        loop: Play the run again and again instead of once.
+        fps: Key frames per second of run time, at most; three.js interpolates between them.
+        block: Live only. If true, print the URL and serve until Ctrl-C; if false, return at once
+            with the server running.
+        mesh: ``"visual"`` (the URDF's visual meshes), ``"collision"`` (its collision meshes,
+            usually far lighter) or ``"none"`` (spheres and cylinders).
+        host: Live only. Address the page server listens on; anything but the loopback shares
+            the replay with the network, with a warning.
+
+    Returns:
+        The path of the page when ``html`` is given, else the :class:`LiveReplay` (already closed
+        when ``block`` is true).
+
+    Raises:
+        ReplayError: If the input is not a run or a comparison, its robot cannot be loaded,
+            ``speed`` or ``fps`` is not positive, ``html`` is a folder, or meshcat cannot start.
+    """
+    for name, value in (("speed", speed), ("fps", fps)):
+        if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
+            raise ReplayError(f"{name} must be a positive number, got {value!r}")
+    if mesh not in MESHES:
+        raise ReplayError(f"unknown mesh {mesh!r}: choose one of {', '.join(MESHES)}")
+    page_path = None if html is None else _page_path(html)
+    title, runs = _runs(run_or_dir)
+    robots: dict[str, Robot] = {}
+    geometries: dict[tuple[int, str], pin.GeometryModel] = {}
+    actors = []
+    for run in runs:  # a loop, not a comprehension: warnings point at the caller
+        robot = _robot(run.run, run.origin, robots)
+        geometry = _geometry(robot, mesh, geometries)
+        actors.append(make_actor(run.node, run.label, run.run, robot, fps, geometry))
+    if page_path is not None:
+        from elbowsat.viz.page import write_page
+
+        recorder = _Recorder()
+        draw(_visualizer(recorder), actors, fps=fps, speed=speed, loop=loop)
+        return write_page(page_path, recorder.commands, title, [(r.label, r.run) for r in runs], speed=speed, loop=loop)
+    visualizer, server = _start_live(host)
+    try:
+        draw(visualizer, actors, fps=fps, speed=speed, loop=loop)
+    except BaseException:
+        visualizer.window.zmq_socket.close(linger=0)
+        stop_server(server)
+        raise
+    live = LiveReplay(visualizer, server)
+    if block:
+        with live:
+            print(f"elbowsat: replaying {title} at {live.url} (Ctrl-C to stop)", flush=True)
+            with contextlib.suppress(KeyboardInterrupt):
+                live.wait()
+    return live
+
+
+def _page_path(html: str | os.PathLike[str]) -> Path:
+    """The page's path, checked before anything is computed: not a folder, in an existing folder."""
+    path = Path(html).expanduser()
+    if path.is_dir():
+        raise ReplayError(f"--html {path} is a folder: give the path of the page to write, e.g. {path / 'replay.html'}")
+    if not path.parent.is_dir():
+        raise ReplayError(f"cannot write {path}: the folder {path.parent} does not exist; create it first")
+    return path
+
+
+# --- runs and robots ---------------------------------------------------------------------------
+
+
+class _Run(NamedTuple):
+    """A run to replay: its scene node, its label, the run, and the folder it came from (or None)."""
+
+    node: str
+    label: str
+    run: SimulationResult
+    origin: Path | None
+
+
+def _runs(source: RunSource | ComparisonResult) -> tuple[str, list[_Run]]:
+    """A title and the runs to replay, from any input :func:`replay` accepts."""
+    from elbowsat.compare import COMPARISON_FILE, ComparisonResult
+
+    if isinstance(source, SimulationResult):
+        return _title(source), [_single(source, None)]
+    if isinstance(source, ComparisonResult):
+        source = source.directory
+    if isinstance(source, Mapping):
+        if not source:
+            raise ReplayError("nothing to replay: the mapping of runs is empty")
+        runs = [_Run(node_name(str(label)), str(label), run, None) for label, run in source.items()]
+        return f"comparison ({', '.join(map(str, source))})", runs
+    path = Path(source).expanduser()
+    if (path / COMPARISON_FILE).is_file():
+        return _comparison(path)
+    run_file = path / RUN_FILE if path.is_dir() else path
+    if not run_file.is_file() or run_file.suffix != ".npz":
+        raise ReplayError(
+            f"{path} is neither a run folder (no {RUN_FILE}) nor a comparison folder (no {COMPARISON_FILE});"
+            " give a folder written by `elbowsat simulate` or `elbowsat compare`"
+        )
+    run = _load(run_file)
+    return _title(run), [_single(run, run_file.parent)]
+
+
+def _single(run: SimulationResult, origin: Path | None) -> _Run:
+    controller = str(run.meta.get("controller", "run"))
+    return _Run(node_name(controller), _title(run), run, origin)
+
+
+def _comparison(folder: Path) -> tuple[str, list[_Run]]:
+    """The successful runs of a comparison folder, in the order of ``comparison.json``."""
+    from elbowsat.compare import COMPARISON_FILE
+
+    try:
+        content = json.loads((folder / COMPARISON_FILE).read_text(encoding="utf-8"))
+        names = [str(row["controller"]) for row in content["controllers"] if "error" not in row]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ReplayError(f"cannot read {folder / COMPARISON_FILE}: {exc}") from exc
+    found = [name for name in names if (folder / name).is_dir()]
+    runs = [_Run(node_name(name), name, _load(folder / name / RUN_FILE), folder / name) for name in found]
+    if not runs:
+        raise ReplayError(f"{folder} holds no successful run to replay (see its {COMPARISON_FILE})")
+    robot = Path(str(content.get("scenario", {}).get("robot", "robot"))).stem
+    return f"{robot} comparison ({', '.join(names)})", runs
+
+
+def _load(run_file: Path) -> SimulationResult:
+    try:
+        return load_result(run_file)
+    except (OSError, ValueError, KeyError) as exc:
+        raise ReplayError(f"cannot read the run {run_file}: {exc}") from exc
+
+
+def _title(run: SimulationResult) -> str:
+    return f"{Path(str(run.meta.get('robot', 'robot'))).stem} · {run.meta.get('controller', 'run')}"
+
+
+def _robot(run: SimulationResult, origin: Path | None, cache: dict[str, Robot]) -> Robot:
+    """Load the robot of ``run`` as it was simulated: the same URDF, locked joints and tip frame.
+
+    Args:
+        run: The run; its metadata name the robot (registered name or URDF path).
+        origin: The run's folder, against which a relative URDF path is also tried.
+        cache: Robots loaded so far, reused across the runs of a comparison.
+
+    Raises:
+        ReplayError: If the robot cannot be loaded or does not match the run's q.
+    """
+    meta = run.meta
+    scenario = meta.get("scenario") or {}
+    name = meta.get("robot") or scenario.get("robot")
+    where = origin if origin is not None else f"the run of {meta.get('controller', '?')}"
+    if not name:
+        raise ReplayError(f"cannot replay {where}: its metadata name no robot")
+    target: str | Path = str(name)
+    if name not in ROBOTS:  # a URDF: where it was simulated, or as given, or beside the run
+        candidates = [Path(str(p)).expanduser() for p in (meta.get("urdf_path"), name) if p]
+        if origin is not None:
+            candidates.append(origin / str(name))
+        found = next((p for p in candidates if p.is_file()), None)
+        if found is None and meta.get("urdf_path"):
+            raise ReplayError(
+                f"cannot replay {where}: its URDF {meta['urdf_path']} (from the run's metadata) no longer exists;"
+                " put the URDF back there, or beside the run"
+            )
+        target = found if found is not None else str(name)
+    locked, tip = scenario.get("locked_joints"), scenario.get("tip_frame")
+    key = json.dumps([str(target), locked, tip])
+    if key not in cache:
+        try:
+            cache[key] = load_robot(target, locked_joints=locked, tip_frame=tip)
+        except (ElbowsatError, OSError) as exc:
+            raise ReplayError(f"cannot replay {where}: {exc}") from exc
+    robot = cache[key]
+    q = run.series.get("q")
+    if q is None or q.ndim != 2 or q.shape[1] != robot.nq or "q_d" not in run.series or "t" not in run.series:
+        shape = None if q is None else q.shape
+        raise ReplayError(f"cannot replay {where}: it needs t, q and q_d with nq = {robot.nq}; q has shape {shape}")
+    return robot
+
+
+def _geometry(robot: Robot, mesh: str, cache: dict[tuple[int, str], pin.GeometryModel]) -> pin.GeometryModel:
+    """The meshes to draw for ``robot``: visual, collision, or none (an empty model), with a warning if missing.
+
+    ``package://`` URIs are resolved by :mod:`elbowsat.viz.meshes` (ROS_PACKAGE_PATH,
+    example-robot-data's share folder, the URDF's ancestors). A mesh file that resolves to no file
+    is named in the warning, and the robot is drawn with spheres and cylinders.
+    """
+    key = (id(robot), mesh)
+    if key in cache:
+        return cache[key]
+    geometry = pin.GeometryModel()
+    if mesh != "none":
+        missing = mesh_files.missing_meshes(robot.urdf_path, mesh)
+        if missing:
+            more = f" and {len(missing) - 1} more" if len(missing) > 1 else ""
+            warnings.warn(
+                f"{robot.name}: mesh file not found: {missing[0]}{more} (in {robot.urdf_path});"
+                " no meshes drawn, spheres at its joints and cylinders between them instead",
+                stacklevel=3,
+            )
+        else:
+            dirs = (*mesh_files.package_dirs(robot.urdf_path), *robot.package_dirs)
+            resolved = dataclasses.replace(robot, package_dirs=dirs, _geometry={})
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                geometry = resolved.visual_model if mesh == "visual" else resolved.collision_model
+            if caught or (geometry.ngeoms == 0 and mesh_files.mesh_uris(robot.urdf_path, mesh)):
+                uris = mesh_files.mesh_uris(robot.urdf_path, mesh)
+                warnings.warn(
+                    f"{robot.name}: cannot load the {mesh} meshes of {robot.urdf_path}"
+                    f" ({uris[0] if uris else 'no mesh file'}, ...); no meshes drawn, spheres and cylinders instead",
+                    stacklevel=3,
+                )
+                geometry = pin.GeometryModel()
+    cache[key] = geometry
+    return geometry
+
+
+# --- meshcat -----------------------------------------------------------------------------------
+
+
+class _Recorder:
+    """A stand-in for meshcat's window that records the drawing commands, in order, for the page."""
+
+    def __init__(self) -> None:
+        self.commands: list[dict[str, Any]] = []
+
+    def send(self, command: Any) -> None:
+        self.commands.append(command.lower())
+
+
+def _meshcat() -> Any:
+    try:
+        with warnings.catch_warnings():  # meshcat 0.3 imports a deprecated pyzmq module
+            warnings.simplefilter("ignore", DeprecationWarning)
+            import meshcat
+    except ImportError as exc:
+        raise ReplayError("replay needs meshcat: pip install meshcat") from exc
+    return meshcat
+
+
+def _visualizer(window: Any) -> Any:
+    return _meshcat().Visualizer(window=window)
+
+
+def _start_live(host: str) -> tuple[Any, Server]:
+    """Start the page server on ``host`` and connect a visualizer to it."""
+    meshcat = _meshcat()
+    try:
+        server = start_server(host)
+    except (RuntimeError, OSError) as exc:
+        raise ReplayError(f"cannot start the meshcat server: {exc}") from exc
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL
+            return meshcat.Visualizer(zmq_url=server.zmq_url), server
+    except BaseException:
+        stop_server(server)
+        raise
