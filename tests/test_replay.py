@@ -618,3 +618,118 @@ def test_browser_draws_each_controller_of_a_comparison(screenshots):
 def test_browser_draws_the_live_replay(screenshots):
     drawn = _changed(screenshots["live"], screenshots["elbow-empty"])
     assert drawn.mean() > 0.005, f"the live page differs from an empty scene in {drawn.mean():.2%} of the pixels"
+
+
+# --- key frames, meshes, sizes -------------------------------------------------------------------
+
+
+def test_key_samples_are_no_denser_than_fps_and_reproduce_the_motion():
+    """Linear interpolation between the kept keys stays within KEY_TOLERANCE of every 1/fps sample."""
+    from elbowsat.viz.scene import KEY_TOLERANCE, key_samples
+
+    t = np.arange(10_001) * 1e-3  # 10 s at 1 kHz: a 1 s move, then rest
+    s = np.clip(t, 0.0, 1.0)[:, None]
+    motion = np.hstack([np.sin(np.pi * s), 1.5 * s**2])
+    keys = key_samples(t, 30.0, motion)
+    grid = key_samples(t, 30.0)
+    assert set(keys) <= set(grid) and keys[0] == 0 and keys[-1] == len(t) - 1
+    assert len(keys) < 0.2 * len(grid)  # the 9 s at rest cost almost nothing
+    for j in range(2):
+        between = np.interp(t[grid], t[keys], motion[keys, j])
+        assert np.abs(between - motion[grid, j]).max() <= KEY_TOLERANCE + 1e-12
+
+
+@pytest.fixture(scope="module")
+def ur5_by_path(tmp_path_factory) -> Path:
+    """A short UR5 run whose URDF is a copy elsewhere, with its package://example-robot-data/ meshes."""
+    from elbowsat.robots import load_robot
+
+    folder = tmp_path_factory.mktemp("ur5")
+    urdf = folder / "copy" / "ur5.urdf"
+    urdf.parent.mkdir()
+    shutil.copyfile(load_robot("ur5").urdf_path, urdf)
+    steps = 31
+    q_d = np.linspace(0.0, 0.5, steps)[:, None] * np.ones(6)
+    return _save_run(folder / "run", str(urdf), q_d, q_d, 0.01, urdf_path=str(urdf))
+
+
+def test_a_urdf_given_by_path_replays_with_its_package_meshes(ur5_by_path, tmp_path, recwarn):
+    page = elbowsat.replay(ur5_by_path, html=tmp_path / "ur5.html")
+    assert not [w for w in recwarn if "mesh" in str(w.message)]
+    drawn = {c["path"] for c in _commands(page.read_text(encoding="utf-8")) if c["type"] == "set_object"}
+    assert sum("/robot/visuals/" in path for path in drawn) >= 7  # base, shoulder, ..., wrist 3
+
+
+def test_each_distinct_mesh_is_stored_once(ur5_by_path, tmp_path):
+    """Three robots with the same meshes make a page barely larger than one robot's."""
+    run = elbowsat.load_result(ur5_by_path)
+    one = elbowsat.replay({"a": run}, html=tmp_path / "one.html").stat().st_size
+    three = elbowsat.replay({"a": run, "b": run, "c": run}, html=tmp_path / "three.html").stat().st_size
+    assert three < 1.1 * one, (one, three)
+    manifest, buffer = _payload((tmp_path / "three.html").read_text(encoding="utf-8"))
+    large = [tuple(s) for segments in manifest["commands"] for s in segments if s[1] > 100_000]
+    assert large and len(large) == 3 * len(set(large))  # every large segment (a mesh) is shared by the 3 robots
+
+
+def test_collision_meshes_make_a_lighter_page(ur5_by_path, tmp_path):
+    visual = elbowsat.replay(ur5_by_path, html=tmp_path / "v.html").stat().st_size
+    collision = elbowsat.replay(ur5_by_path, html=tmp_path / "c.html", mesh="collision").stat().st_size
+    assert collision < visual
+
+
+def test_panda_pages_meet_their_size_targets(tmp_path):
+    """A short Panda run: one run ≤ 8 MB, a comparison of 7 controllers ≤ 20 MB (docs/replay.md has full sizes)."""
+    run = elbowsat.Scenario.from_dict({"robot": "panda", "duration": 0.3}).run()
+    single = elbowsat.replay(run, html=tmp_path / "panda.html").stat().st_size
+    names = ["proposed", "sadegh-horowitz", "slotine-li", "computed-torque", "pd-gravity", "oracle", "literal"]
+    many = elbowsat.replay(dict.fromkeys(names, run), html=tmp_path / "cmp.html").stat().st_size
+    assert single <= 8e6 and many <= 20e6, (single, many)
+
+
+# --- issue 10's replay items ---------------------------------------------------------------------
+
+
+def test_a_run_whose_urdf_was_deleted_names_the_path(tmp_path):
+    urdf = tmp_path / "gone" / "arm.urdf"
+    _save_run(tmp_path / "run", "arm", np.zeros((3, 2)), np.zeros((3, 2)), 0.01, urdf_path=str(urdf))
+    with pytest.raises(elbowsat.ReplayError) as info:
+        elbowsat.replay(tmp_path / "run", html=tmp_path / "x.html")
+    message = str(info.value)
+    assert str(urdf) in message and "no longer exists" in message and "\n" not in message
+
+
+def test_cli_html_into_a_folder_is_one_line_and_exit_2(run_dir, tmp_path, capfd):
+    assert main(["replay", str(run_dir), "--html", str(tmp_path)]) == 2
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is a folder" in err[0] and err[0].startswith("elbowsat: error: "), err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_html_writes_only_the_file_it_is_given(run_dir, tmp_path):
+    """Run in a fresh working folder and HOME: afterwards the only new file anywhere there is the page."""
+    work, home = tmp_path / "work", tmp_path / "home"
+    work.mkdir()
+    home.mkdir()
+    before = {p for p in tmp_path.rglob("*")} | {p for p in run_dir.rglob("*")}
+    snapshot = {p: p.stat().st_mtime_ns for p in run_dir.rglob("*")}
+    env = {
+        **os.environ,
+        "HOME": str(home),
+        "TMPDIR": str(tmp_path / "work"),
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+    }
+    proc = subprocess.run(
+        [sys.executable, "-m", "elbowsat", "replay", str(run_dir), "--html", "page.html"],
+        cwd=work, env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    after = {p for p in tmp_path.rglob("*")} | {p for p in run_dir.rglob("*")}
+    assert after - before == {work / "page.html"}
+    assert {p: p.stat().st_mtime_ns for p in run_dir.rglob("*")} == snapshot  # the run is left as it was
+
+
+def test_missing_mesh_warning_names_the_file(tmp_path, capfd):
+    run = _arm_without_meshes(tmp_path / "arm", 0.5)
+    assert main(["replay", str(run), "--html", str(tmp_path / "x.html")]) == 0
+    err = capfd.readouterr().err
+    assert "package://no_such_package/meshes/base.stl" in err and "assimp" not in err.lower()
