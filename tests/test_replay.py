@@ -28,6 +28,7 @@ import urllib.error
 import urllib.request
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -539,46 +540,95 @@ def browser() -> str:
     pytest.skip(reason)
 
 
-def _screenshot(browser: str, url: str, out: Path, size: tuple[int, int], budget: int) -> np.ndarray:
-    """Render ``url`` in headless Chromium, let it load and run for ``budget`` ms of virtual time, read the PNG."""
+def _chromium(browser: str, url: str, out: Path, size: tuple[int, int], budget: int, *, dom: bool = False) -> Any:
+    """Render ``url`` in headless Chromium for ``budget`` ms of virtual time: its PNG as RGB, or its DOM."""
     from PIL import Image
 
     args = [
         browser,
         *CHROMIUM_FLAGS,
         f"--user-data-dir={out.with_suffix('.profile')}",
-        f"--screenshot={out}",
         f"--window-size={size[0]},{size[1]}",
         f"--virtual-time-budget={budget}",
+        "--dump-dom" if dom else f"--screenshot={out}",
     ]
     if url.startswith("file:"):
         args.append("--host-resolver-rules=MAP * ~NOTFOUND")  # offline: the page must need no network
-    proc = subprocess.run([*args, url], capture_output=True, text=True, timeout=180)
+    proc = subprocess.run([*args, url], capture_output=True, text=True, timeout=600)
+    if dom:
+        assert "<body" in proc.stdout, f"Chromium dumped no DOM of {url} (exit {proc.returncode}): {proc.stderr[-800:]}"
+        return proc.stdout
     assert out.is_file(), f"Chromium wrote no screenshot of {url} (exit {proc.returncode}): {proc.stderr[-800:]}"
     return np.asarray(Image.open(out).convert("RGB"), dtype=int)
 
 
+#: Window sizes of the screenshots (wide enough for the report's two columns), and the viewer's share.
+SMALL, LARGE, VIEWER = (1100, 620), (1300, 700), 11 / 20
+
+
+def _viewer(image: np.ndarray) -> np.ndarray:
+    """The 3D view of a report page's screenshot (its left column)."""
+    return image[:, : int(image.shape[1] * VIEWER) - 2]
+
+
+def _plots(image: np.ndarray) -> np.ndarray:
+    """The plots' column of a report page's screenshot."""
+    return image[:, int(image.shape[1] * VIEWER) + 2 :]
+
+
+def _state(dom: str) -> dict:
+    """What the report page says about itself: body data-* attributes, and each time cursor's position."""
+    (body,) = re.findall(r"<body([^>]*)>", dom)
+    state = dict(re.findall(r'data-([a-z]+)="([^"]*)"', body))
+    charts = re.findall(r'<figure class="chart" data-id="([a-z]+)"', dom)
+    cursors = [float(x) for x in re.findall(r'class="time-cursor" data-left="([-0-9.]+)"', dom)]
+    return {**state, "charts": charts, "cursors": cursors, "canvases": dom.count("<canvas")}
+
+
 @pytest.fixture(scope="module")
-def screenshots(browser, page, comparison_page, arms_without_meshes, run_dir, tmp_path_factory) -> dict:
-    """Every screenshot the browser tests look at, taken in parallel: name → (height, width, 3) RGB."""
+def panda_pages(tmp_path_factory) -> dict[str, Path]:
+    """A 0.6 s Panda run with its visual meshes: its page, and a page of it under 7 controllers' names."""
+    folder = tmp_path_factory.mktemp("panda")
+    run = elbowsat.Scenario.from_dict({"robot": "panda", "duration": 0.6}).run()
+    names = ["proposed", "sadegh-horowitz", "slotine-li", "computed-torque", "pd-gravity", "oracle", "literal"]
+    return {
+        "single": elbowsat.replay(run, html=folder / "panda.html"),
+        "comparison": elbowsat.replay(dict.fromkeys(names, run), html=folder / "cmp.html"),
+    }
+
+
+@pytest.fixture(scope="module")
+def screenshots(browser, page, comparison_page, arms_without_meshes, panda_pages, run_dir, tmp_path_factory) -> dict:
+    """Every screenshot and DOM the browser tests look at, taken in parallel: name → RGB array or DOM text."""
+    from elbowsat.viz.server import start_server, stop_server
+
     folder = tmp_path_factory.mktemp("screenshots")
-    small, large = (800, 500), (960, 600)
-    jobs: dict[str, tuple[str, tuple[int, int], int]] = {}  # name → (URL, window size, virtual ms)
+    jobs: dict[str, tuple[str, tuple[int, int], int, bool]] = {}  # name → (URL, window, virtual ms, DOM?)
     for name, path in {"elbow": page, "comparison": comparison_page, **arms_without_meshes}.items():
         empty = path.with_name(f"{path.stem}-empty.html")
         empty.write_text(_without_robots(path.read_text(encoding="utf-8")), encoding="utf-8")
-        size, moment = (large, "0.4") if name == "comparison" else (small, "0")
-        jobs[name] = (f"{path.as_uri()}#t={moment}", size, 3000)
-        jobs[f"{name}-empty"] = (f"{empty.as_uri()}#t=0", size, 3000)
-    jobs["elbow-moving"] = (f"{page.as_uri()}#t=0.4", small, 3000)
-    with elbowsat.replay(run_dir, block=False) as live:
-        jobs["live"] = (live.url, small, 6000)  # the scene comes over a websocket, in real time
-        with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
-            futures = {
-                name: pool.submit(_screenshot, browser, url, folder / f"{name}.png", size, budget)
-                for name, (url, size, budget) in jobs.items()
-            }
-            images = {name: future.result() for name, future in futures.items()}
+        size, moment = (LARGE, "0.4") if name == "comparison" else (SMALL, "0")
+        jobs[name] = (f"{path.as_uri()}#t={moment}", size, 3000, False)
+        jobs[f"{name}-empty"] = (f"{empty.as_uri()}#t=0", size, 3000, False)
+    jobs["elbow-moving"] = (f"{page.as_uri()}#t=0.4", SMALL, 3000, False)
+    jobs["elbow-dom-0.4"] = (f"{page.as_uri()}#t=0.4", SMALL, 3000, True)
+    jobs["elbow-dom-played"] = (page.as_uri(), SMALL, 4000, True)  # no #t=: it plays to the end (1 s)
+    jobs["comparison-dom"] = (f"{comparison_page.as_uri()}#t=0.4", LARGE, 3000, True)
+    for t in ("0.1", "0.5"):  # the heavy page: 10 MB of Collada meshes to parse before the moment holds
+        jobs[f"panda-{t}"] = (f"{panda_pages['single'].as_uri()}#t={t}", SMALL, 8000, False)
+    server = start_server()  # an empty live scene, to compare the live replay with
+    try:
+        with elbowsat.replay(run_dir, block=False) as live:
+            jobs["live"] = (live.url, SMALL, 6000, False)  # the scene comes over a websocket, in real time
+            jobs["live-empty"] = (server.web_url, SMALL, 6000, False)
+            with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
+                futures = {  # the heavy Panda pages first, so that they do not finish last
+                    name: pool.submit(_chromium, browser, url, folder / f"{name}.png", size, budget, dom=dom)
+                    for name, (url, size, budget, dom) in sorted(jobs.items(), key=lambda job: "panda" not in job[0])
+                }
+                images = {name: future.result() for name, future in futures.items()}
+    finally:
+        stop_server(server)
     if os.environ.get("ELBOWSAT_SAVE_SCREENSHOT") == "1":
         FIGURES.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(folder / "comparison.png", FIGURES / "comparison.png")
@@ -598,25 +648,66 @@ def _span(mask: np.ndarray) -> float:
 
 @pytest.mark.parametrize("name", ["elbow", "tiny", "big"], ids=["elbow", "10 cm arm", "10 m arm"])
 def test_browser_draws_the_robot_filling_the_view(name, screenshots):
-    """The page differs clearly from its empty scene, over a good part of the view, whatever the arm's size."""
-    drawn = _changed(screenshots[name], screenshots[f"{name}-empty"])
+    """The 3D view differs clearly from its empty scene, over a good part of it, whatever the arm's size."""
+    drawn = _changed(_viewer(screenshots[name]), _viewer(screenshots[f"{name}-empty"]))
     assert drawn.mean() > 0.005, f"{name}: the robot covers {drawn.mean():.2%} of the view"
     assert _span(drawn) > 0.4, f"{name}: the robot spans {_span(drawn):.0%} of the view"
 
 
 def test_browser_shows_the_robot_move(screenshots):
-    moved = _changed(screenshots["elbow"], screenshots["elbow-moving"])
+    moved = _changed(_viewer(screenshots["elbow"]), _viewer(screenshots["elbow-moving"]))
     assert moved.mean() > 0.005, f"t = 0 and t = 0.4 s differ in {moved.mean():.2%} of the pixels"
 
 
+def test_browser_report_shows_the_plots(screenshots):
+    """The page is ready offline, with the error and torque plots (among others) drawn on canvases."""
+    state = _state(screenshots["elbow-dom-0.4"])
+    assert state.get("ready") == "1" and "error" not in state, state
+    assert {"positions", "error", "torque", "theta", "r", "eta"} <= set(state["charts"])
+    assert state["canvases"] >= len(state["charts"])
+    plots = _plots(screenshots["elbow-moving"])
+    assert (np.abs(plots - 255).max(axis=2) > 60).mean() > 0.03  # curves, axes and text, not a blank column
+
+
+def test_browser_cursor_moves_the_robot_and_the_plots_together(screenshots):
+    """#t=0 and #t=0.4: the robot's pose changes, and the time cursor moves on every plot, to the same place."""
+    at4, played = _state(screenshots["elbow-dom-0.4"]), _state(screenshots["elbow-dom-played"])
+    assert at4["time"] == "0.4000" and at4["playing"] == "0"
+    assert len(at4["cursors"]) == len(played["cursors"]) == len(at4["charts"])
+    assert min(at4["cursors"]) > 50 and np.ptp(at4["cursors"]) < 1.0  # 0.4 s into a 1 s axis, on every plot
+    assert (np.array(played["cursors"]) > np.array(at4["cursors"]) + 50).all()  # t = 1 s: further right
+    moved = _changed(_plots(screenshots["elbow"]), _plots(screenshots["elbow-moving"]))
+    assert moved.mean() > 0.002  # the cursor lines and the legends' values changed
+    assert _changed(_viewer(screenshots["elbow"]), _viewer(screenshots["elbow-moving"])).mean() > 0.005
+
+
+def test_browser_playing_moves_the_cursor(screenshots):
+    played = _state(screenshots["elbow-dom-played"])
+    assert float(played["time"]) == pytest.approx(1.0, abs=0.01) and played["playing"] == "0"  # played to the end
+
+
+def test_browser_heavy_page_holds_the_moment(screenshots):
+    """The Panda page (Collada meshes) shows two different poses at #t=0.1 and #t=0.5."""
+    moved = _changed(_viewer(screenshots["panda-0.1"]), _viewer(screenshots["panda-0.5"]))
+    assert moved.mean() > 0.003, f"#t=0.1 and #t=0.5 differ in {moved.mean():.2%} of the view"
+
+
+def test_browser_comparison_has_one_cursor_and_a_joint_chooser(screenshots):
+    dom = screenshots["comparison-dom"]
+    state = _state(dom)
+    assert state.get("ready") == "1" and {"positions", "error", "torque"} <= set(state["charts"])
+    assert len(set(state["cursors"])) == 1  # one time, at the same place on every plot
+    assert re.search(r'<label id="joint-choice">', dom) and dom.count("<option") == 2  # the elbow's 2 joints
+
+
 def test_browser_draws_each_controller_of_a_comparison(screenshots):
-    drawn = _changed(screenshots["comparison"], screenshots["comparison-empty"])
+    drawn = _changed(_viewer(screenshots["comparison"]), _viewer(screenshots["comparison-empty"]))
     thirds = np.array_split(drawn, 3, axis=1)
     assert all(third.mean() > 0.002 for third in thirds), [f"{third.mean():.2%}" for third in thirds]
 
 
 def test_browser_draws_the_live_replay(screenshots):
-    drawn = _changed(screenshots["live"], screenshots["elbow-empty"])
+    drawn = _changed(screenshots["live"], screenshots["live-empty"])
     assert drawn.mean() > 0.005, f"the live page differs from an empty scene in {drawn.mean():.2%} of the pixels"
 
 
@@ -677,12 +768,9 @@ def test_collision_meshes_make_a_lighter_page(ur5_by_path, tmp_path):
     assert collision < visual
 
 
-def test_panda_pages_meet_their_size_targets(tmp_path):
+def test_panda_pages_meet_their_size_targets(panda_pages):
     """A short Panda run: one run ≤ 8 MB, a comparison of 7 controllers ≤ 20 MB (docs/replay.md has full sizes)."""
-    run = elbowsat.Scenario.from_dict({"robot": "panda", "duration": 0.3}).run()
-    single = elbowsat.replay(run, html=tmp_path / "panda.html").stat().st_size
-    names = ["proposed", "sadegh-horowitz", "slotine-li", "computed-torque", "pd-gravity", "oracle", "literal"]
-    many = elbowsat.replay(dict.fromkeys(names, run), html=tmp_path / "cmp.html").stat().st_size
+    single, many = panda_pages["single"].stat().st_size, panda_pages["comparison"].stat().st_size
     assert single <= 8e6 and many <= 20e6, (single, many)
 
 
