@@ -98,7 +98,7 @@ def _parser() -> argparse.ArgumentParser:
         "--host",
         default="127.0.0.1",
         metavar="ADDRESS",
-        help="live only: address of the page server (default: 127.0.0.1; another address shares the replay, with a warning)",
+        help="live only: address of the page server (default: 127.0.0.1; another shares the replay, with a warning)",
     )
     replay.set_defaults(handler=_replay)
 

@@ -112,7 +112,12 @@ def test_estimates_draw_theta_hat_and_zeta_hat(runs, label):
     theta = result.series["theta_hat"]
     for j in range(theta.shape[1]):
         assert _draws(axes[0], theta[:, j]), j
-    assert _draws(axes[1], result.series["zeta_hat"])
+    zeta = result.series["zeta_hat"]
+    if np.ptp(zeta) == 0:  # a flat ζ̂ is explained in words rather than drawn as a line
+        assert any("stayed at" in text.get_text() for text in axes[1].texts)
+    else:
+        assert _draws(axes[1], zeta)
+    assert "kg" in axes[0].get_ylabel()  # θ̂ has units
 
 
 @pytest.mark.parametrize("label", ["elbow", "panda"])

@@ -33,7 +33,7 @@ def _search_path(urdf_path: Path) -> list[Path]:
         from elbowsat.robots import example_robot_data_dir
 
         dirs.append(example_robot_data_dir())
-    except Exception:  # noqa: BLE001 - example-robot-data missing or broken: skip it
+    except Exception:
         pass
     folder = Path(urdf_path).resolve().parent
     dirs.extend([folder, *folder.parents])

@@ -78,7 +78,7 @@ def write_page(
 
 
 def pack_commands(commands: Sequence[dict[str, Any]]) -> tuple[bytearray, dict[str, Any]]:
-    """meshcat's commands as one buffer, with every large string (a mesh file) stored once.
+    """Meshcat's commands as one buffer, with every large string (a mesh file) stored once.
 
     Returns:
         The buffer and the manifest ``{"commands": [[[offset, length], ...], ...]}``: each command

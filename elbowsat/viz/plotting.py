@@ -45,7 +45,7 @@ def _joint_axes(nv: int, axes: Sequence[Axes] | None, title: str) -> tuple[Figur
         return figure, list(axes)  # type: ignore[return-value]
     cols = 1 if nv <= 3 else 2
     rows = math.ceil(nv / cols)
-    figure = Figure(figsize=(6.4 * cols / 1.3, 1.9 * rows + 0.8), layout="constrained")
+    figure = Figure(figsize=(7.5 * cols, 2.4 * rows + 0.9), layout="constrained")
     grid = figure.subplots(rows, cols, sharex=True, squeeze=False)
     flat = list(grid.ravel())
     for extra in flat[nv:]:
@@ -54,6 +54,36 @@ def _joint_axes(nv: int, axes: Sequence[Axes] | None, title: str) -> tuple[Figur
     for ax in flat[max(nv - cols, 0) : nv]:
         ax.set_xlabel("t [s]")
     return figure, flat[:nv]
+
+
+def _transient(result: SimulationResult) -> float | None:
+    """End of the move's transient in s of run time (1.5 × the time q_d stops moving), if it is short.
+
+    None when the move fills more than half the run: the whole axis shows it well enough.
+    """
+    t, q_d = result.series["t"], result.series["q_d"]
+    if len(t) < 3:
+        return None
+    moving = np.nonzero(np.abs(np.diff(q_d, axis=0)).max(axis=1) > 1e-9)[0]
+    if not len(moving):
+        return None
+    end = 1.5 * float(t[moving[-1] + 1] - t[0])
+    return end if end < 0.5 * float(t[-1] - t[0]) else None
+
+
+def _inset(ax: Axes, result: SimulationResult, draw: Callable[[Axes, slice], None]) -> Axes | None:
+    """An inset over the move's transient (see :func:`_transient`), drawn by ``draw(inset, samples)``."""
+    end = _transient(result)
+    if end is None:
+        return None
+    t = result.series["t"]
+    samples = slice(0, int(np.searchsorted(t - t[0], end)) + 1)
+    inset = ax.inset_axes((0.56, 0.1, 0.42, 0.55))
+    draw(inset, samples)
+    inset.set_xlim(float(t[0]), float(t[0]) + end)
+    inset.tick_params(labelsize="x-small")
+    inset.set_title(f"the move, 0–{end:.2g} s", fontsize="x-small")
+    return inset
 
 
 def _names(result: SimulationResult) -> list[str]:
@@ -72,6 +102,12 @@ def plot_positions(result: SimulationResult, axes: Sequence[Axes] | None = None)
             ax.plot(t, q_d[:, i], "--", color="0.4", label="desired")
             ax.plot(t, q[:, i], label="actual")
             ax.set_ylabel(f"q{i + 1} [rad]")
+
+            def inset(a: Axes, k: slice, i: int = i) -> None:
+                a.plot(t[k], q_d[k, i], "--", color="0.4")
+                a.plot(t[k], q[k, i])
+
+            _inset(ax, result, inset)
         else:
             ax.plot(t, result.series["p"][:, i])
             ax.set_ylabel(f"p{i + 1} [rad]")
@@ -101,10 +137,22 @@ def plot_controls(result: SimulationResult, axes: Sequence[Axes] | None = None) 
     figure, axs = _joint_axes(u.shape[1], axes, "Controls")
     for i, (ax, name) in enumerate(zip(axs, _names(result), strict=True)):
         span = 1.6 * limit[i]
-        ax.plot(t, np.clip(v_cmd[:, i], -span, span), color="0.7", lw=0.8, label="v (before saturation)")
+        ax.plot(
+            t, np.clip(v_cmd[:, i], -span, span), color="0.7", lw=0.8, label="v (before saturation, clipped at ±1.6ū)"
+        )
         ax.plot(t, u[:, i], label="u")
         for sign in (-1, 1):
-            ax.axhline(sign * limit[i], color="tab:red", ls=":", lw=1.0, label="±ū" if sign > 0 else None)
+            ax.axhline(sign * limit[i], color="tab:red", ls="--", lw=1.2, label="±ū" if sign > 0 else None)
+        ax.set_ylim(-1.75 * limit[i], 1.75 * limit[i])  # a margin, so that the ±ū lines are not on the frame
+
+        def inset(a: Axes, k: slice, i: int = i, span: float = span) -> None:
+            a.plot(t[k], np.clip(v_cmd[k, i], -span, span), color="0.7", lw=0.8)
+            a.plot(t[k], u[k, i])
+            for sign in (-1, 1):
+                a.axhline(sign * limit[i], color="tab:red", ls="--", lw=1.0)
+            a.set_ylim(-1.75 * limit[i], 1.75 * limit[i])
+
+        _inset(ax, result, inset)
         ax.set_ylabel(f"u{i + 1} [N·m]")
         ax.set_title(name, fontsize="small")
     axs[0].legend(fontsize="small")
@@ -112,23 +160,52 @@ def plot_controls(result: SimulationResult, axes: Sequence[Axes] | None = None) 
 
 
 def plot_estimates(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
-    """Fig. 5: parameter estimates θ̂ (above) and the robust estimate ζ̂ (below)."""
+    """Fig. 5: parameter estimates θ̂ with the plant's true values (above), the robust estimate ζ̂ (below).
+
+    The true base parameters θ (``meta["theta_true"]``, where the run knows them) are dashed lines
+    in the colour of their estimate. θ̂ is in SI units: each base parameter is a combination of
+    masses (kg), first moments (kg·m) and inertias (kg·m²). When ζ̂ stays constant over the run,
+    its panel says so instead of drawing a flat line.
+    """
     t, theta, zeta = result.series["t"], result.series["theta_hat"], result.series["zeta_hat"]
     if axes is None:
-        figure = Figure(figsize=(6.4, 5.0), layout="constrained")
-        axs = list(figure.subplots(2, 1, sharex=True))
+        figure = Figure(figsize=(9.0, 6.0), layout="constrained")
+        axs = list(figure.subplots(2, 1, sharex=True, height_ratios=(3, 1)))
         figure.suptitle("Estimates")
     else:
         figure, axs = axes[0].figure, list(axes)  # type: ignore[assignment]
     names = result.meta.get("controller_settings", {}).get("parameter_names")
+    truth: list[float] = list(result.meta.get("theta_true") or [])
+    known = len(truth) == theta.shape[1] > 0
     for j in range(theta.shape[1]):
-        label = names[j] if names and theta.shape[1] <= 8 else None
-        axs[0].plot(t, theta[:, j], lw=1.0, label=label)
-    axs[0].set_ylabel("θ̂")
-    if theta.shape[1] and theta.shape[1] <= 8 and names:
-        axs[0].legend(fontsize="x-small", ncol=2)
-    axs[1].plot(t, zeta, color="tab:purple")
-    axs[1].set_ylabel("ζ̂")
+        label = (names[j] if names and j < len(names) else f"θ{j + 1}") if theta.shape[1] <= 12 else None
+        (line,) = axs[0].plot(t, theta[:, j], lw=1.0, label=label)
+        if known:
+            axs[0].axhline(float(truth[j]), color=line.get_color(), ls="--", lw=0.8)
+    axs[0].set_ylabel("θ̂ [SI: kg, kg·m, kg·m²]")
+    axs[0].set_title("estimates θ̂ (solid)" + (", true values θ (dashed)" if known else "; true values unknown"),
+                     fontsize="small")  # fmt: skip
+    if theta.shape[1] and theta.shape[1] <= 12:
+        combined = any(str(n).endswith("+…") for n in (names or []))
+        axs[0].legend(
+            fontsize="x-small",
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            borderaxespad=0.0,
+            title="“+…”: plus other\nparameters it absorbs" if combined else None,
+            title_fontsize="x-small",
+        )
+    finite = zeta[np.isfinite(zeta)]
+    if finite.size and float(np.ptp(finite)) <= 1e-12 * max(1.0, float(np.abs(finite).max())):
+        axs[1].text(
+            0.5, 0.5,
+            f"ζ̂ of (28) stayed at {float(finite[0]):.3g} over the whole run: the robust term never adapted",
+            transform=axs[1].transAxes, ha="center", va="center", fontsize="small",
+        )  # fmt: skip
+        axs[1].set_yticks([])
+    else:
+        axs[1].plot(t, zeta, color="tab:purple")
+    axs[1].set_ylabel("ζ̂ (robust\nestimate, (28))")
     axs[1].set_xlabel("t [s]")
     return figure, axs
 
@@ -173,7 +250,7 @@ def _save_all(
     return written
 
 
-def save_figures(result: SimulationResult, directory: str | os.PathLike[str], dpi: int = 120) -> list[Path]:
+def save_figures(result: SimulationResult, directory: str | os.PathLike[str], dpi: int = 150) -> list[Path]:
     """Draw Figs 2–6 of ``result`` and write them as PNG into ``directory``, atomically.
 
     Returns:

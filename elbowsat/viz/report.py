@@ -90,11 +90,15 @@ def _single(run: SimulationResult, t: NDArray[np.float64], grid: list[NDArray[np
             series.append(_curve(grid, f"q_d{i + 1}", _aligned(s["q_d"][:, i], run, t), COLORS[i % 10], dash=True))
         charts.append(_chart("positions", "Positions q (solid) and desired q_d (dashed)", "rad", series))
     elif "p" in s:  # nq ≠ nv: the error per joint
-        series = [_curve(grid, f"p{i + 1} {n}", _aligned(s["p"][:, i], run, t), COLORS[i % 10]) for i, n in enumerate(names)]
+        series = [
+            _curve(grid, f"p{i + 1} {n}", _aligned(s["p"][:, i], run, t), COLORS[i % 10]) for i, n in enumerate(names)
+        ]
         charts.append(_chart("positions", "Tracking error p = q ⊖ q_d per joint", "rad", series))
     if "p" in s:
         norm = np.linalg.norm(s["p"], axis=1)
-        charts.append(_chart("error", "Tracking error ‖p‖", "rad", [_curve(grid, "‖p‖", _aligned(norm, run, t), COLORS[0])]))
+        charts.append(
+            _chart("error", "Tracking error ‖p‖", "rad", [_curve(grid, "‖p‖", _aligned(norm, run, t), COLORS[0])])
+        )
     if "u" in s:
         charts.append(_torques(run, t, grid, names))
     if "theta_hat" in s and s["theta_hat"].size:
@@ -119,7 +123,9 @@ def _torques(run: SimulationResult, t: NDArray[np.float64], grid: list[Any], nam
         peak = max(peak, float(np.nanmax(np.abs(u), initial=0.0)))
         if "v_cmd" in s:
             v = s["v_cmd"][:, i] / limit[i]
-            series.append(_curve(grid, f"v{i + 1}/ū{i + 1}", _aligned(v, run, t), COLORS[i % 10], dash=True, scale=limit[i]))
+            series.append(
+                _curve(grid, f"v{i + 1}/ū{i + 1}", _aligned(v, run, t), COLORS[i % 10], dash=True, scale=limit[i])
+            )
             finite = v[np.isfinite(v)]
             peak = max(peak, float(np.abs(finite).max(initial=0.0)))
     bound = min(max(1.15, 1.05 * peak), 3.0)  # v beyond 3 ū is clipped, the bounds stay visible
@@ -158,7 +164,9 @@ def _comparison(
     same = first.series["q"].shape[1] == nv
     for i in range(nv):
         desired = first.series["q_d"][:, i] if same else np.zeros(len(first.series["t"]))
-        positions.append(_curve(grid, f"desired q_d{i + 1}", _aligned(desired, first, t), "#000000", dash=True, joint=i))
+        positions.append(
+            _curve(grid, f"desired q_d{i + 1}", _aligned(desired, first, t), "#000000", dash=True, joint=i)
+        )
     theta_title = "‖θ̂‖"
     for c, (label, run) in enumerate(runs):
         s, color = run.series, COLORS[c % 10]
@@ -166,7 +174,9 @@ def _comparison(
         for i in range(nv):
             q = s["q"][:, i] if same else s["p"][:, i]
             positions.append(_curve(grid, label, _aligned(q, run, t), color, joint=i))
-            torques.append(_curve(grid, label, _aligned(s["u"][:, i] / limit[i], run, t), color, joint=i, scale=limit[i]))
+            torques.append(
+                _curve(grid, label, _aligned(s["u"][:, i] / limit[i], run, t), color, joint=i, scale=limit[i])
+            )
         errors.append(_curve(grid, label, _aligned(np.linalg.norm(s["p"], axis=1), run, t), color))
         if "theta_hat" in s and s["theta_hat"].size:
             truth = run.meta.get("theta_true")
@@ -191,7 +201,7 @@ def _comparison(
                lines=bound, range_=[-1.15, 1.15])
     )  # fmt: skip
     if thetas:
-        charts.append(_chart("theta", theta_title, "", thetas))
+        charts.append(_chart("theta", theta_title, "ratio" if theta_title.startswith("Relative") else "SI", thetas))
     if rs:
         charts.append(_chart("r", "Filtered error ‖r‖ of (5) per controller", "rad/s", rs))
     if etas:
@@ -226,7 +236,12 @@ def _curve(
 ) -> dict[str, Any]:
     """A curve whose data is placeholder ``@k@`` for the k-th array of ``grid`` (filled in at the end)."""
     grid.append(np.asarray(y, dtype=float))
-    curve: dict[str, Any] = {"label": label, "color": color, "dash": _DASH if dash else None, "data": f"@{len(grid) - 1}@"}
+    curve: dict[str, Any] = {
+        "label": label,
+        "color": color,
+        "dash": _DASH if dash else None,
+        "data": f"@{len(grid) - 1}@",
+    }
     if joint is not None:
         curve["joint"] = joint
     if scale is not None:  # the legend shows value × scale, in N·m

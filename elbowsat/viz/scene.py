@@ -42,7 +42,6 @@ _PATH_COLOR = 0x1C7A3E
 _RADIUS_PER_REACH = 0.025
 
 
-
 # --- motion ------------------------------------------------------------------------------------
 
 
@@ -196,7 +195,11 @@ def _reach(robot: Robot) -> float:
 def _swept_box(
     robot: Robot,
     geometry: pin.GeometryModel,
-    body: NDArray[np.float64], ghost: NDArray[np.float64], tip_d: NDArray[np.float64], *, meshes: bool
+    body: NDArray[np.float64],
+    ghost: NDArray[np.float64],
+    tip_d: NDArray[np.float64],
+    *,
+    meshes: bool,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Corners of the box around the robot, its ghost and the desired path over the run, in m."""
     radius = _RADIUS_PER_REACH * _reach(robot)
@@ -297,10 +300,7 @@ def _draw_body(visualizer: Any, actor: Actor) -> list[str]:
     loader = MeshcatVisualizer(actor.robot.model, None, actor.geometry)
     loader.initViewer(viewer=visualizer)
     loader.loadViewerModel(rootNodeName=f"{actor.node}/robot")  # nodes "<root>/visuals/<geometry name>"
-    return [
-        loader.getViewerNodeName(geometry, pin.GeometryType.VISUAL)
-        for geometry in actor.geometry.geometryObjects
-    ]
+    return [loader.getViewerNodeName(geometry, pin.GeometryType.VISUAL) for geometry in actor.geometry.geometryObjects]
 
 
 def _draw_skeleton(node: Any, actor: Actor, material: Any, *, tip: bool = False) -> list[str]:
@@ -396,7 +396,6 @@ def _frame_camera(visualizer: Any, actors: list[Actor], view: _View) -> None:
     )
 
 
-
 # --- helpers -----------------------------------------------------------------------------------
 
 
@@ -413,6 +412,7 @@ def _translation(offset: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def node_name(name: str) -> str:
+    """A label made safe as a meshcat path element (no "/")."""
     return name.replace("/", "_") or "_"
 
 
@@ -436,4 +436,3 @@ def _plane_type() -> type:
             return {"uuid": self.uuid, "type": "PlaneGeometry", "width": self.width, "height": self.height}
 
     return Plane
-

@@ -61,7 +61,10 @@ def start_server(host: str = LOOPBACK) -> Server:
         [sys.executable, "-u", "-m", "elbowsat.viz.server", "--host", host],
         stdout=subprocess.PIPE,
         stderr=log,
-        env={**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [_package_root(), os.environ.get("PYTHONPATH")]))},
+        env={
+            **os.environ,
+            "PYTHONPATH": os.pathsep.join(filter(None, [_package_root(), os.environ.get("PYTHONPATH")])),
+        },
         start_new_session=True,
     )
     assert process.stdout is not None
@@ -96,12 +99,12 @@ def _package_root() -> str:
 
 
 def _bridge(host: str) -> Any:
-    """meshcat's ZMQ-to-websocket bridge with its page server on ``host`` and ZeroMQ on 127.0.0.1."""
+    """Meshcat's ZMQ-to-websocket bridge with its page server on ``host`` and ZeroMQ on 127.0.0.1."""
     with warnings.catch_warnings():  # meshcat 0.3 imports a deprecated pyzmq module
         warnings.simplefilter("ignore", DeprecationWarning)
         from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
-    class Bridge(ZMQWebSocketBridge):  # type: ignore[misc]
+    class Bridge(ZMQWebSocketBridge):
         def make_app(self) -> Any:
             app = super().make_app()
             listen = app.listen

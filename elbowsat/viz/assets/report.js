@@ -172,7 +172,7 @@
       height: 190,
       series: series,
       scales: { x: { time: false }, y: range ? { range: function () { return range; } } : {} },
-      axes: [{ size: 36 }, { size: 56, label: spec.unit || undefined, labelSize: 14 }],
+      axes: [{ size: 36 }, { size: 56, label: spec.unit || " ", labelSize: 14 }],  // the same plot width everywhere
       cursor: { drag: { x: false, y: false, setScale: false }, points: { show: false } },
       legend: { show: shown <= 16, live: true },
       hooks: { draw: (spec.lines.length ? [drawLines(spec.lines)] : []).concat([function () { if (chart) { place(chart); } }]) },
