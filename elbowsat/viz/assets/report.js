@@ -20,9 +20,11 @@
   }
 
   async function inflate() {
-    var text = document.getElementById("elbowsat-payload").textContent.trim();
-    var response = await fetch("data:application/octet-stream;base64," + text);
-    var stream = response.body.pipeThrough(new DecompressionStream("gzip"));
+    // No fetch(): a data: URL is a network load to the browser (and to headless virtual time).
+    var binary = atob(document.getElementById("elbowsat-payload").textContent.trim());
+    var packed = new Uint8Array(binary.length);
+    for (var i = 0; i < binary.length; i++) { packed[i] = binary.charCodeAt(i); }
+    var stream = new Blob([packed]).stream().pipeThrough(new DecompressionStream("gzip"));
     return new Uint8Array(await new Response(stream).arrayBuffer());
   }
 
