@@ -705,7 +705,10 @@ def test_browser_comparison_has_one_cursor_and_a_joint_chooser(screenshots):
     state = _state(dom)
     assert state.get("ready") == "1" and {"positions", "error", "torque"} <= set(state["charts"])
     assert len(set(state["cursors"])) == 1  # one time, at the same place on every plot
-    assert re.search(r'<label id="joint-choice">', dom) and dom.count("<option") == 2  # the elbow's 2 joints
+    assert (
+        re.search(r'<label id="joint-choice">', dom)
+        and re.search(r'<select id="joint">(.*?)</select>', dom, re.S).group(1).count("<option") == 2
+    )  # 2 joints
 
 
 def test_browser_draws_each_controller_of_a_comparison(screenshots):
