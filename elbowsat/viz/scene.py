@@ -33,7 +33,7 @@ FPS = 30.0
 KEY_TOLERANCE = 1e-3
 #: meshcat's default camera: vertical field of view in rad, and the aspect ratio assumed to frame.
 _FOV = math.radians(75.0)
-_ASPECT = 16.0 / 10.0
+_ASPECT = 1.0  # the report page gives the 3D view about a square; a wider live window only adds margin
 #: Colours (0xRRGGBB) and opacity of the drawings.
 _GHOST_COLOR, _GHOST_OPACITY = 0x2EB85C, 0.35
 _SKELETON_COLOR = 0xE08A1E
