@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import gzip
+import json
 import math
 import os
 import re
@@ -26,6 +28,7 @@ import urllib.error
 import urllib.request
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -38,12 +41,6 @@ from elbowsat.replay import FPS, LiveReplay
 
 ROOT = Path(__file__).resolve().parent.parent
 FIGURES = ROOT / "docs" / "figures" / "replay"
-#: One drawing command of meshcat's static page.
-COMMAND = re.compile(
-    r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)\s*'
-    r"\.then\(res => res\.arrayBuffer\(\)\)\s*"
-    r"\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);"
-)
 #: Chromium without a GPU: WebGL through SwiftShader, no network, no first-run chores.
 CHROMIUM_FLAGS = (
     "--headless",
@@ -100,11 +97,26 @@ MISSING_MESHES_URDF = """<?xml version="1.0"?>
 # --- helpers -----------------------------------------------------------------------------------
 
 
+def _payload(page: str) -> tuple[dict, bytes]:
+    """The manifest and the inflated buffer of a report page."""
+    manifest = json.loads(re.search(r'id="elbowsat-manifest">(.*?)</script>', page, re.S).group(1))
+    payload = re.search(r'id="elbowsat-payload">(.*?)</script>', page, re.S).group(1)
+    return manifest, gzip.decompress(base64.b64decode(payload))
+
+
 def _commands(page: str) -> list[dict]:
-    """The drawing commands embedded in a page, decoded."""
+    """The drawing commands embedded in a page, decoded, in drawing order."""
     import umsgpack
 
-    return [umsgpack.unpackb(base64.b64decode(blob)) for blob in COMMAND.findall(page)]
+    manifest, buffer = _payload(page)
+    return [umsgpack.unpackb(b"".join(buffer[o : o + n] for o, n in segments)) for segments in manifest["commands"]]
+
+
+def _report(page: str) -> dict:
+    """The plots' data of a report page."""
+    manifest, buffer = _payload(page)
+    offset, size = manifest["report"]
+    return json.loads(buffer[offset : offset + size].decode("utf-8"))
 
 
 def _animation(page: str) -> dict:
@@ -122,14 +134,27 @@ def _tracks(page: str) -> dict[str, dict[str, list]]:
 
 def _without_robots(page: str) -> str:
     """The same page with no robot, ghost, path or label, and no animation: an empty scene, same camera."""
-    import umsgpack
+    from elbowsat.viz.page import pack_commands
 
-    def keep(match: re.Match[str]) -> str:
-        command = umsgpack.unpackb(base64.b64decode(match.group(1)))
-        drawn = command["type"] == "set_object" and command["path"].startswith("/meshcat/")
-        return "" if drawn or command["type"] == "set_animation" else match.group(0)
-
-    return COMMAND.sub(keep, page)
+    manifest, buffer = _payload(page)
+    offset, size = manifest["report"]
+    kept = [
+        c
+        for c in _commands(page)
+        if not (c["type"] == "set_object" and c["path"].startswith("/meshcat/")) and c["type"] != "set_animation"
+    ]
+    packed, new = pack_commands(kept)
+    new["report"] = [len(packed), size]
+    payload = base64.b64encode(gzip.compress(bytes(packed) + buffer[offset : offset + size])).decode("ascii")
+    page = re.sub(
+        r'(id="elbowsat-manifest">).*?(</script>)',
+        lambda m: m.group(1) + json.dumps(new) + m.group(2),
+        page,
+        flags=re.S,
+    )
+    return re.sub(
+        r'(id="elbowsat-payload">).*?(</script>)', lambda m: m.group(1) + payload + m.group(2), page, flags=re.S
+    )
 
 
 def _save_run(folder: Path, robot: str, q: np.ndarray, q_d: np.ndarray, dt: float, **meta: object) -> Path:
@@ -252,7 +277,8 @@ def test_page_is_self_contained(page):
     assert not re.search(r"<script[^>]*\bsrc\s*=", text, re.IGNORECASE)
     assert not re.search(r"<link\b", text, re.IGNORECASE)
     urls = set(re.findall(r"https?://[^\s\"'<>)]+", text))
-    assert {url for url in urls if not url.startswith("http://www.w3.org/")} == set()
+    allowed = ("http://www.w3.org/", "https://github.com/leeoniya/uPlot")  # XML namespaces; uPlot's licence banner
+    assert {url for url in urls if not url.startswith(allowed)} == set()
     assert "<title>planar_elbow · proposed · elbowsat replay</title>" in text
 
 
@@ -287,6 +313,7 @@ def test_animation_plays_on_the_runs_time_base(page, run_dir):
     times = np.array([key["time"] for key in keys]) / FPS
     assert times[0] == 0.0 and times[-1] == pytest.approx(run.t[-1] - run.t[0], abs=1e-9)
     assert len(keys) <= 30 * (run.t[-1] - run.t[0]) + 2  # decimated from 1000 samples
+    assert np.diff(times).min() >= 1 / FPS - 0.0011  # never denser than fps; sparser where the motion is straight
     robot = elbowsat.load_robot("planar_elbow")
     model, data = robot.model, robot.model.createData()
     visual = robot.visual_model
@@ -318,19 +345,22 @@ def test_speed_and_loop(run_dir, tmp_path):
     animation = _animation(text)
     assert {entry["clip"]["fps"] for entry in animation["animations"]} == {60.0}  # run time / 2
     assert animation["options"]["repetitions"] == math.inf
-    assert "parseFloat(match[1]) / 2.0" in text  # #t= is in run time
+    report = _report(text)
+    assert report["speed"] == 2.0 and report["loop"] is True  # the page's clock: run time × speed
 
 
 def test_long_runs_are_decimated_and_the_page_stays_small(tmp_path):
-    """A 60 s run sampled at 1 kHz: 30 key frames per second, and a page of about 2 MB."""
+    """A 60 s run sampled at 1 kHz: at most 30 key frames per second, and a page well under 4 MB."""
     steps = 60_001
     s = np.linspace(0.0, 1.0, steps)[:, None]
     q_d = np.hstack([np.sin(6 * np.pi * s), np.cos(4 * np.pi * s)])
     run = _save_run(tmp_path / "long", "planar_elbow", q_d + 0.01, q_d, 0.001)
     page = elbowsat.replay(run, html=tmp_path / "long.html")
     keys = _tracks(page.read_text(encoding="utf-8"))["/meshcat/proposed/robot/visuals/link1_0"][".position"]
-    assert 60 * 30 <= len(keys) <= 60 * 30 + 2
+    assert 60 <= len(keys) <= 60 * 30 + 2
     assert page.stat().st_size < 4e6
+    report = _report(page.read_text(encoding="utf-8"))
+    assert len(report["x"]) <= 2 * 800  # the plots' min-max decimation
 
 
 def test_comparison_has_one_labelled_robot_per_controller_on_one_time_base(comparison_page):
@@ -517,46 +547,95 @@ def browser() -> str:
     pytest.skip(reason)
 
 
-def _screenshot(browser: str, url: str, out: Path, size: tuple[int, int], budget: int) -> np.ndarray:
-    """Render ``url`` in headless Chromium, let it load and run for ``budget`` ms of virtual time, read the PNG."""
+def _chromium(browser: str, url: str, out: Path, size: tuple[int, int], budget: int, *, dom: bool = False) -> Any:
+    """Render ``url`` in headless Chromium for ``budget`` ms of virtual time: its PNG as RGB, or its DOM."""
     from PIL import Image
 
     args = [
         browser,
         *CHROMIUM_FLAGS,
         f"--user-data-dir={out.with_suffix('.profile')}",
-        f"--screenshot={out}",
         f"--window-size={size[0]},{size[1]}",
         f"--virtual-time-budget={budget}",
+        "--dump-dom" if dom else f"--screenshot={out}",
     ]
     if url.startswith("file:"):
         args.append("--host-resolver-rules=MAP * ~NOTFOUND")  # offline: the page must need no network
-    proc = subprocess.run([*args, url], capture_output=True, text=True, timeout=180)
+    proc = subprocess.run([*args, url], capture_output=True, text=True, timeout=600)
+    if dom:
+        assert "<body" in proc.stdout, f"Chromium dumped no DOM of {url} (exit {proc.returncode}): {proc.stderr[-800:]}"
+        return proc.stdout
     assert out.is_file(), f"Chromium wrote no screenshot of {url} (exit {proc.returncode}): {proc.stderr[-800:]}"
     return np.asarray(Image.open(out).convert("RGB"), dtype=int)
 
 
+#: Window sizes of the screenshots (wide enough for the report's two columns), and the viewer's share.
+SMALL, LARGE, VIEWER = (1100, 620), (1300, 700), 11 / 20
+
+
+def _viewer(image: np.ndarray) -> np.ndarray:
+    """The 3D view of a report page's screenshot (its left column)."""
+    return image[:, : int(image.shape[1] * VIEWER) - 2]
+
+
+def _plots(image: np.ndarray) -> np.ndarray:
+    """The plots' column of a report page's screenshot."""
+    return image[:, int(image.shape[1] * VIEWER) + 2 :]
+
+
+def _state(dom: str) -> dict:
+    """What the report page says about itself: body data-* attributes, and each time cursor's position."""
+    (body,) = re.findall(r"<body([^>]*)>", dom)
+    state = dict(re.findall(r'data-([a-z]+)="([^"]*)"', body))
+    charts = re.findall(r'<figure class="chart" data-id="([a-z]+)"', dom)
+    cursors = [float(x) for x in re.findall(r'class="time-cursor" data-left="([-0-9.]+)"', dom)]
+    return {**state, "charts": charts, "cursors": cursors, "canvases": dom.count("<canvas")}
+
+
 @pytest.fixture(scope="module")
-def screenshots(browser, page, comparison_page, arms_without_meshes, run_dir, tmp_path_factory) -> dict:
-    """Every screenshot the browser tests look at, taken in parallel: name → (height, width, 3) RGB."""
+def panda_pages(tmp_path_factory) -> dict[str, Path]:
+    """A 0.6 s Panda run with its visual meshes: its page, and a page of it under 7 controllers' names."""
+    folder = tmp_path_factory.mktemp("panda")
+    run = elbowsat.Scenario.from_dict({"robot": "panda", "duration": 0.6}).run()
+    names = ["proposed", "sadegh-horowitz", "slotine-li", "computed-torque", "pd-gravity", "oracle", "literal"]
+    return {
+        "single": elbowsat.replay(run, html=folder / "panda.html"),
+        "comparison": elbowsat.replay(dict.fromkeys(names, run), html=folder / "cmp.html"),
+    }
+
+
+@pytest.fixture(scope="module")
+def screenshots(browser, page, comparison_page, arms_without_meshes, panda_pages, run_dir, tmp_path_factory) -> dict:
+    """Every screenshot and DOM the browser tests look at, taken in parallel: name → RGB array or DOM text."""
+    from elbowsat.viz.server import start_server, stop_server
+
     folder = tmp_path_factory.mktemp("screenshots")
-    small, large = (800, 500), (960, 600)
-    jobs: dict[str, tuple[str, tuple[int, int], int]] = {}  # name → (URL, window size, virtual ms)
+    jobs: dict[str, tuple[str, tuple[int, int], int, bool]] = {}  # name → (URL, window, virtual ms, DOM?)
     for name, path in {"elbow": page, "comparison": comparison_page, **arms_without_meshes}.items():
         empty = path.with_name(f"{path.stem}-empty.html")
         empty.write_text(_without_robots(path.read_text(encoding="utf-8")), encoding="utf-8")
-        size, moment = (large, "0.4") if name == "comparison" else (small, "0")
-        jobs[name] = (f"{path.as_uri()}#t={moment}", size, 3000)
-        jobs[f"{name}-empty"] = (f"{empty.as_uri()}#t=0", size, 3000)
-    jobs["elbow-moving"] = (f"{page.as_uri()}#t=0.4", small, 3000)
-    with elbowsat.replay(run_dir, block=False) as live:
-        jobs["live"] = (live.url, small, 6000)  # the scene comes over a websocket, in real time
-        with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
-            futures = {
-                name: pool.submit(_screenshot, browser, url, folder / f"{name}.png", size, budget)
-                for name, (url, size, budget) in jobs.items()
-            }
-            images = {name: future.result() for name, future in futures.items()}
+        size, moment = (LARGE, "0.4") if name == "comparison" else (SMALL, "0")
+        jobs[name] = (f"{path.as_uri()}#t={moment}", size, 3000, False)
+        jobs[f"{name}-empty"] = (f"{empty.as_uri()}#t=0", size, 3000, False)
+    jobs["elbow-moving"] = (f"{page.as_uri()}#t=0.4", SMALL, 3000, False)
+    jobs["elbow-dom-0.4"] = (f"{page.as_uri()}#t=0.4", SMALL, 3000, True)
+    jobs["elbow-dom-played"] = (page.as_uri(), SMALL, 6000, True)  # no #t=: it plays
+    jobs["comparison-dom"] = (f"{comparison_page.as_uri()}#t=0.4", LARGE, 3000, True)
+    for t in ("0.1", "0.5"):  # the heavy page: 10 MB of Collada meshes to parse before the moment holds
+        jobs[f"panda-{t}"] = (f"{panda_pages['single'].as_uri()}#t={t}", SMALL, 8000, False)
+    server = start_server()  # an empty live scene, to compare the live replay with
+    try:
+        with elbowsat.replay(run_dir, block=False) as live:
+            jobs["live"] = (live.url, SMALL, 6000, False)  # the scene comes over a websocket, in real time
+            jobs["live-empty"] = (server.web_url, SMALL, 6000, False)
+            with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
+                futures = {  # the heavy Panda pages first, so that they do not finish last
+                    name: pool.submit(_chromium, browser, url, folder / f"{name}.png", size, budget, dom=dom)
+                    for name, (url, size, budget, dom) in sorted(jobs.items(), key=lambda job: "panda" not in job[0])
+                }
+                images = {name: future.result() for name, future in futures.items()}
+    finally:
+        stop_server(server)
     if os.environ.get("ELBOWSAT_SAVE_SCREENSHOT") == "1":
         FIGURES.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(folder / "comparison.png", FIGURES / "comparison.png")
@@ -576,23 +655,180 @@ def _span(mask: np.ndarray) -> float:
 
 @pytest.mark.parametrize("name", ["elbow", "tiny", "big"], ids=["elbow", "10 cm arm", "10 m arm"])
 def test_browser_draws_the_robot_filling_the_view(name, screenshots):
-    """The page differs clearly from its empty scene, over a good part of the view, whatever the arm's size."""
-    drawn = _changed(screenshots[name], screenshots[f"{name}-empty"])
+    """The 3D view differs clearly from its empty scene, over a good part of it, whatever the arm's size."""
+    drawn = _changed(_viewer(screenshots[name]), _viewer(screenshots[f"{name}-empty"]))
     assert drawn.mean() > 0.005, f"{name}: the robot covers {drawn.mean():.2%} of the view"
     assert _span(drawn) > 0.4, f"{name}: the robot spans {_span(drawn):.0%} of the view"
 
 
 def test_browser_shows_the_robot_move(screenshots):
-    moved = _changed(screenshots["elbow"], screenshots["elbow-moving"])
+    moved = _changed(_viewer(screenshots["elbow"]), _viewer(screenshots["elbow-moving"]))
     assert moved.mean() > 0.005, f"t = 0 and t = 0.4 s differ in {moved.mean():.2%} of the pixels"
 
 
+def test_browser_report_shows_the_plots(screenshots):
+    """The page is ready offline, with the error and torque plots (among others) drawn on canvases."""
+    state = _state(screenshots["elbow-dom-0.4"])
+    assert state.get("ready") == "1" and "error" not in state, state
+    assert {"positions", "error", "torque", "theta", "r", "eta"} <= set(state["charts"])
+    assert state["canvases"] >= len(state["charts"])
+    plots = _plots(screenshots["elbow-moving"])
+    assert (np.abs(plots - 255).max(axis=2) > 60).mean() > 0.03  # curves, axes and text, not a blank column
+
+
+def test_browser_cursor_moves_the_robot_and_the_plots_together(screenshots):
+    """#t=0 and #t=0.4: the robot's pose changes, and the time cursor moves on every plot, to the same place."""
+    at4, played = _state(screenshots["elbow-dom-0.4"]), _state(screenshots["elbow-dom-played"])
+    assert at4["time"] == "0.4000" and at4["playing"] == "0"
+    assert len(at4["cursors"]) == len(played["cursors"]) == len(at4["charts"])
+    assert min(at4["cursors"]) > 50 and np.ptp(at4["cursors"]) < 1.0  # 0.4 s into a 1 s axis, on every plot
+    if float(played["time"]) > 0.45:  # played past 0.4 s (see the next test): the cursors are further right
+        assert (np.array(played["cursors"]) > np.array(at4["cursors"]) + 10).all()
+    moved = _changed(_plots(screenshots["elbow"]), _plots(screenshots["elbow-moving"]))
+    assert moved.mean() > 0.002  # the cursor lines and the legends' values changed
+    assert _changed(_viewer(screenshots["elbow"]), _viewer(screenshots["elbow-moving"])).mean() > 0.005
+
+
+def test_browser_playing_moves_the_cursor(screenshots):
+    played = _state(screenshots["elbow-dom-played"])
+    assert float(played["time"]) > 0.45, played  # opened without #t=, the page plays on its own clock
+
+
+def test_browser_heavy_page_holds_the_moment(screenshots):
+    """The Panda page (Collada meshes) shows two different poses at #t=0.1 and #t=0.5."""
+    moved = _changed(_viewer(screenshots["panda-0.1"]), _viewer(screenshots["panda-0.5"]))
+    assert moved.mean() > 0.003, f"#t=0.1 and #t=0.5 differ in {moved.mean():.2%} of the view"
+
+
+def test_browser_comparison_has_one_cursor_and_a_joint_chooser(screenshots):
+    dom = screenshots["comparison-dom"]
+    state = _state(dom)
+    assert state.get("ready") == "1" and {"positions", "error", "torque"} <= set(state["charts"])
+    assert len(set(state["cursors"])) == 1  # one time, at the same place on every plot
+    assert (
+        re.search(r'<label id="joint-choice">', dom)
+        and re.search(r'<select id="joint">(.*?)</select>', dom, re.S).group(1).count("<option") == 2
+    )  # 2 joints
+
+
 def test_browser_draws_each_controller_of_a_comparison(screenshots):
-    drawn = _changed(screenshots["comparison"], screenshots["comparison-empty"])
+    drawn = _changed(_viewer(screenshots["comparison"]), _viewer(screenshots["comparison-empty"]))
     thirds = np.array_split(drawn, 3, axis=1)
     assert all(third.mean() > 0.002 for third in thirds), [f"{third.mean():.2%}" for third in thirds]
 
 
 def test_browser_draws_the_live_replay(screenshots):
-    drawn = _changed(screenshots["live"], screenshots["elbow-empty"])
+    drawn = _changed(screenshots["live"], screenshots["live-empty"])
     assert drawn.mean() > 0.005, f"the live page differs from an empty scene in {drawn.mean():.2%} of the pixels"
+
+
+# --- key frames, meshes, sizes -------------------------------------------------------------------
+
+
+def test_key_samples_are_no_denser_than_fps_and_reproduce_the_motion():
+    """Linear interpolation between the kept keys stays within KEY_TOLERANCE of every 1/fps sample."""
+    from elbowsat.viz.scene import KEY_TOLERANCE, key_samples
+
+    t = np.arange(10_001) * 1e-3  # 10 s at 1 kHz: a 1 s move, then rest
+    s = np.clip(t, 0.0, 1.0)[:, None]
+    motion = np.hstack([np.sin(np.pi * s), 1.5 * s**2])
+    keys = key_samples(t, 30.0, motion)
+    grid = key_samples(t, 30.0)
+    assert set(keys) <= set(grid) and keys[0] == 0 and keys[-1] == len(t) - 1
+    assert len(keys) < 0.2 * len(grid)  # the 9 s at rest cost almost nothing
+    for j in range(2):
+        between = np.interp(t[grid], t[keys], motion[keys, j])
+        assert np.abs(between - motion[grid, j]).max() <= KEY_TOLERANCE + 1e-12
+
+
+@pytest.fixture(scope="module")
+def ur5_by_path(tmp_path_factory) -> Path:
+    """A short UR5 run whose URDF is a copy elsewhere, with its package://example-robot-data/ meshes."""
+    from elbowsat.robots import load_robot
+
+    folder = tmp_path_factory.mktemp("ur5")
+    urdf = folder / "copy" / "ur5.urdf"
+    urdf.parent.mkdir()
+    shutil.copyfile(load_robot("ur5").urdf_path, urdf)
+    steps = 31
+    q_d = np.linspace(0.0, 0.5, steps)[:, None] * np.ones(6)
+    return _save_run(folder / "run", str(urdf), q_d, q_d, 0.01, urdf_path=str(urdf))
+
+
+def test_a_urdf_given_by_path_replays_with_its_package_meshes(ur5_by_path, tmp_path, recwarn):
+    page = elbowsat.replay(ur5_by_path, html=tmp_path / "ur5.html")
+    assert not [w for w in recwarn if "mesh" in str(w.message)]
+    drawn = {c["path"] for c in _commands(page.read_text(encoding="utf-8")) if c["type"] == "set_object"}
+    assert sum("/robot/visuals/" in path for path in drawn) >= 7  # base, shoulder, ..., wrist 3
+
+
+def test_each_distinct_mesh_is_stored_once(ur5_by_path, tmp_path):
+    """Three robots with the same meshes make a page barely larger than one robot's."""
+    run = elbowsat.load_result(ur5_by_path)
+    one = elbowsat.replay({"a": run}, html=tmp_path / "one.html").stat().st_size
+    three = elbowsat.replay({"a": run, "b": run, "c": run}, html=tmp_path / "three.html").stat().st_size
+    assert three < 1.1 * one, (one, three)
+    manifest, _ = _payload((tmp_path / "three.html").read_text(encoding="utf-8"))
+    large = [tuple(s) for segments in manifest["commands"] for s in segments if s[1] > 100_000]
+    assert large and len(large) == 3 * len(set(large))  # every large segment (a mesh) is shared by the 3 robots
+
+
+def test_collision_meshes_make_a_lighter_page(ur5_by_path, tmp_path):
+    visual = elbowsat.replay(ur5_by_path, html=tmp_path / "v.html").stat().st_size
+    collision = elbowsat.replay(ur5_by_path, html=tmp_path / "c.html", mesh="collision").stat().st_size
+    assert collision < visual
+
+
+def test_panda_pages_meet_their_size_targets(panda_pages):
+    """A short Panda run: one run ≤ 8 MB, a comparison of 7 controllers ≤ 20 MB (docs/replay.md has full sizes)."""
+    single, many = panda_pages["single"].stat().st_size, panda_pages["comparison"].stat().st_size
+    assert single <= 8e6 and many <= 20e6, (single, many)
+
+
+# --- issue 10's replay items ---------------------------------------------------------------------
+
+
+def test_a_run_whose_urdf_was_deleted_names_the_path(tmp_path):
+    urdf = tmp_path / "gone" / "arm.urdf"
+    _save_run(tmp_path / "run", "arm", np.zeros((3, 2)), np.zeros((3, 2)), 0.01, urdf_path=str(urdf))
+    with pytest.raises(elbowsat.ReplayError) as info:
+        elbowsat.replay(tmp_path / "run", html=tmp_path / "x.html")
+    message = str(info.value)
+    assert str(urdf) in message and "no longer exists" in message and "\n" not in message
+
+
+def test_cli_html_into_a_folder_is_one_line_and_exit_2(run_dir, tmp_path, capfd):
+    assert main(["replay", str(run_dir), "--html", str(tmp_path)]) == 2
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is a folder" in err[0] and err[0].startswith("elbowsat: error: "), err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_html_writes_only_the_file_it_is_given(run_dir, tmp_path):
+    """Run in a fresh working folder and HOME: afterwards the only new file anywhere there is the page."""
+    work, home = tmp_path / "work", tmp_path / "home"
+    work.mkdir()
+    home.mkdir()
+    before = {p for p in tmp_path.rglob("*")} | {p for p in run_dir.rglob("*")}
+    snapshot = {p: p.stat().st_mtime_ns for p in run_dir.rglob("*")}
+    env = {
+        **os.environ,
+        "HOME": str(home),
+        "TMPDIR": str(tmp_path / "work"),
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+    }
+    proc = subprocess.run(
+        [sys.executable, "-m", "elbowsat", "replay", str(run_dir), "--html", "page.html"],
+        cwd=work, env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    after = {p for p in tmp_path.rglob("*")} | {p for p in run_dir.rglob("*")}
+    assert after - before == {work / "page.html"}
+    assert {p: p.stat().st_mtime_ns for p in run_dir.rglob("*")} == snapshot  # the run is left as it was
+
+
+def test_missing_mesh_warning_names_the_file(tmp_path, capfd):
+    run = _arm_without_meshes(tmp_path / "arm", 0.5)
+    assert main(["replay", str(run), "--html", str(tmp_path / "x.html")]) == 0
+    err = capfd.readouterr().err
+    assert "package://no_such_package/meshes/base.stl" in err and "assimp" not in err.lower()
