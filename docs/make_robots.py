@@ -63,8 +63,11 @@ def _run(robot: str) -> dict[str, Any]:
         if mimic is None:
             return {**row, "refused": str(exc)}
         locked = ast.literal_eval(mimic.group(1))  # what the message says to do: lock them
-        loaded = elbowsat.load_robot(robot, locked_joints=locked)
         row["label"] += f" (its {len(locked)} mimic joints locked)"
+        try:
+            loaded = elbowsat.load_robot(robot, locked_joints=locked)
+        except ElbowsatError as again:
+            return {**row, "refused": str(again)}
     tic = time.perf_counter()
     try:
         with warnings.catch_warnings(record=True) as caught, threadpool_limits(limits=1):

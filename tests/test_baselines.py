@@ -62,8 +62,9 @@ def _check_output(controller, u, v_expected, limit=LIMIT):
 
 
 def _paper_scenario_controller(name: str, **values):
-    """``name`` built from Section 4's scenario, its [controller] table (the paper's gains) included."""
-    data = {**elbowsat.load_scenario().to_dict(), **values}
+    """``name`` built from the robot's default scenario (Section 4's, with the paper's gains, on the elbow)."""
+    robot = values.pop("robot", "planar_elbow")
+    data = {**elbowsat.load_scenario(robot=robot).to_dict(), **values}
     return elbowsat.Scenario.from_dict(data, controller=name).build().controller
 
 
