@@ -44,8 +44,9 @@ class CompiledSample:
         self._zero = np.zeros(n)
         regressor = c.regressor
         # Pinocchio returns a 1-D regressor row for one joint: that model goes through the regressor's own call
-        polarized = isinstance(regressor, SlotineLiRegressor) and n > 1
-        if polarized:
+        polarized = False
+        if isinstance(regressor, SlotineLiRegressor) and n > 1:
+            polarized = True
             self._models = (regressor.model, regressor._data, regressor.model_no_gravity, regressor._data_no_gravity)
             columns = regressor._columns if regressor._columns is not None else np.arange(ell)
         else:
