@@ -47,7 +47,7 @@ def _row(row: dict) -> str:
     if row["diverged"]:  # metrics over a truncated run would mislead
         stop = f"diverged at {row['diverged_at_s']:.3f} s"
         return f"| {name} | – | – | – | – | – | {row['limit_violations']} | – | {stop} |"
-    status = "ok"
+    status = row.get("status", "ok")  # settled, not_settled
     error = "–" if row.get("parameter_error") is None else f"{row['parameter_error']:.2f}"
     ratio = "–" if row.get("rms_ratio_to_optimal") is None else f"{row['rms_ratio_to_optimal']:.2f}"
     return (
