@@ -194,3 +194,12 @@ def test_smallest_effective_inertia_of_the_elbow(elbow, analytic_elbow):
     assert np.all(sampled >= exact - 1e-12)  # a minimum over samples cannot beat the true minimum
     np.testing.assert_allclose(sampled, exact, rtol=1e-2)
     np.testing.assert_allclose(60 * exact, [14.8, 3.06], atol=0.01)
+
+
+def test_complete_gains_that_break_the_margin_warn_too(elbow):
+    """The paper's gains are complete; at dt = 10 ms their K = 15 breaks the r-loop's margin and says so."""
+    from elbowsat.exceptions import SamplingMarginWarning
+
+    with pytest.warns(SamplingMarginWarning, match="joint 'shoulder'"):
+        controller = elbowsat.AdaptiveSaturatedController(elbow, dt=0.01, gains=AdaptiveSaturatedGains.paper())
+    np.testing.assert_array_equal(controller.K, [15.0, 3.0])

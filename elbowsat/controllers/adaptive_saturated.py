@@ -161,7 +161,7 @@ class AdaptiveSaturatedController(Controller):
         super().__init__(model, dt=dt, torque_limit=torque_limit)
         self.regressor = regressor if isinstance(regressor, Regressor) else make_regressor(self.model, regressor)
         given = gains if gains is not None else AdaptiveSaturatedGains()
-        self.gains = given if given.complete else given.completed(self.model, dt=self.dt, regressor=self.regressor)
+        self.gains = given.completed(self.model, dt=self.dt, regressor=self.regressor)  # warns on a broken margin
         g = self.gains.resolved(self.nv, self.regressor.count)
         self.Lambda, self.K, self.Psi0, self.Gamma = g["Lambda"], g["K"], g["Psi0"], g["Gamma"]
         self._Psi0_inv = 1.0 / self.Psi0

@@ -49,7 +49,7 @@ class PDGravityController(Controller):
     ) -> None:
         super().__init__(model, dt=dt, torque_limit=torque_limit)
         given = gains if gains is not None else AdaptiveSaturatedGains()
-        self.gains = given if given.complete else given.completed(self.model, dt=self.dt)
+        self.gains = given.completed(self.model, dt=self.dt)  # warns on a broken margin
         self.Lambda = broadcast(self.gains.Lambda, self.nv, "Lambda")
         self.K = broadcast(self.gains.K, self.nv, "K")
         self.nominal = scaled_model(self.model, self.gains.nominal_scale)

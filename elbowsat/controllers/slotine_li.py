@@ -55,7 +55,7 @@ class SlotineLiController(Controller):
         super().__init__(model, dt=dt, torque_limit=torque_limit)
         self.regressor = regressor if isinstance(regressor, Regressor) else make_regressor(self.model, regressor)
         given = gains if gains is not None else AdaptiveSaturatedGains()
-        self.gains = given if given.complete else given.completed(self.model, dt=self.dt, regressor=self.regressor)
+        self.gains = given.completed(self.model, dt=self.dt, regressor=self.regressor)  # warns on a broken margin
         g = self.gains.resolved(self.nv, self.regressor.count)
         self.Lambda, self.K, self.Gamma = g["Lambda"], g["K"], g["Gamma"]
         self._dt_Gamma = self.dt * self.Gamma
