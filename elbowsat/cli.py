@@ -445,12 +445,18 @@ def _replay(args: argparse.Namespace) -> int:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, stop)  # `kill` stops the server too, as Ctrl-C does
-    with live:
-        print(f"meshcat: open {live.url} in a browser to watch the replay (Ctrl-C to stop)", flush=True)
-        try:
+    try:  # Ctrl-C or kill at any point of the live phase ends it normally, the server stopped
+        with live:
+            print(f"meshcat: open {live.url} in a browser to watch the replay (Ctrl-C to stop)", flush=True)
             live.wait()
-        except KeyboardInterrupt:
-            pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean-up short
+        try:
+            live.close()
+        finally:
+            signal.signal(signal.SIGINT, previous)
     return EXIT_OK
 
 
