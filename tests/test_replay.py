@@ -619,7 +619,9 @@ def screenshots(browser, page, comparison_page, arms_without_meshes, panda_pages
         jobs[f"{name}-empty"] = (f"{empty.as_uri()}#t=0", size, 3000, False)
     jobs["elbow-moving"] = (f"{page.as_uri()}#t=0.4", SMALL, 3000, False)
     jobs["elbow-dom-0.4"] = (f"{page.as_uri()}#t=0.4", SMALL, 3000, True)
-    jobs["elbow-dom-played"] = (page.as_uri(), SMALL, 6000, True)  # no #t=: it plays
+    # no #t=: it plays; a long virtual budget, so that frames follow the page being ready even when the
+    # machine is busy (virtual time stands still while the page parses its payload)
+    jobs["elbow-dom-played"] = (page.as_uri(), SMALL, 20000, True)
     jobs["comparison-dom"] = (f"{comparison_page.as_uri()}#t=0.4", LARGE, 3000, True)
     for t in ("0.1", "0.5"):  # the heavy page: 10 MB of Collada meshes to parse before the moment holds
         jobs[f"panda-{t}"] = (f"{panda_pages['single'].as_uri()}#t={t}", SMALL, 8000, False)
