@@ -27,16 +27,27 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from types import ModuleType
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
 from elbowsat.controllers.gains import gain_values
-from elbowsat.exceptions import InvalidGainError, MissingExtraError
+from elbowsat.exceptions import InvalidGainError, MissingExtraError, ScenarioError
 
-__all__ = ["INTEGRATORS", "Plan", "TrackingCost", "TrackingProblem", "crocoddyl_problem", "import_crocoddyl"]
+if TYPE_CHECKING:
+    from elbowsat.plants.base import Plant
+
+__all__ = [
+    "INTEGRATORS",
+    "Plan",
+    "TrackingCost",
+    "TrackingProblem",
+    "crocoddyl_problem",
+    "import_crocoddyl",
+    "true_plant",
+]
 
 #: Integrators of the knots: name → Crocoddyl's integrated action model.
 INTEGRATORS = ("euler", "rk4")
@@ -305,3 +316,18 @@ class TrackingProblem:
             if j < n:
                 us[j] = plan.us[k]
         return xs, us
+
+
+def true_plant(name: str, plant: Plant | None) -> dict[str, Any]:
+    """The keywords that give a reference controller (``mpc-oracle``, ``optimal``) the true plant.
+
+    Args:
+        name: The controller's name, for the message.
+        plant: The true plant: its model (payload included) and its Ψ are what the reference knows.
+
+    Raises:
+        ScenarioError: If there is no plant to read.
+    """
+    if plant is None:
+        raise ScenarioError(f"{name} needs the true plant: build it from a scenario or with for_plant()")
+    return {"dynamics_model": plant.model, "input_scaling": plant.input_scaling}

@@ -45,7 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import broadcast, gain_values
-from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem
+from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem, true_plant
 from elbowsat.exceptions import InvalidGainError, ScenarioError
 from elbowsat.robots import Robot
 
@@ -153,25 +153,12 @@ class OptimalController(Controller):
     @classmethod
     def for_plant(cls, plant: Plant, *, dt: float = 0.001, options: OptimalOptions | None = None) -> OptimalController:
         """The optimum of ``plant``: its true model, its Ψ and its bounds."""
-        return cls(
-            plant.robot,
-            dt=dt,
-            torque_limit=plant.torque_limit,
-            options=options,
-            dynamics_model=plant.model,
-            input_scaling=plant.input_scaling,
-        )
+        return cls(plant.robot, dt=dt, torque_limit=plant.torque_limit, options=options, **true_plant(cls.name, plant))
 
     @classmethod
     def _settings(cls, robot: Robot, options: dict[str, Any], plant: Plant | None) -> dict[str, Any]:
         """:class:`OptimalOptions` with the plant's true model and Ψ."""
-        if plant is None:
-            raise ScenarioError("optimal needs the true plant: build it from a scenario or with for_plant()")
-        return {
-            "options": OptimalOptions(**options),
-            "dynamics_model": plant.model,
-            "input_scaling": plant.input_scaling,
-        }
+        return {"options": OptimalOptions(**options), **true_plant(cls.name, plant)}
 
     @classmethod
     def missing_extra(cls) -> str | None:
