@@ -198,14 +198,16 @@ class AdaptiveSaturatedGains:
         values.setdefault("k3", _PAPER_ZETA_LEAKAGE / float(values["k2"]))
         gains = type(self)(**values)
         given = self.given()
-        sized = gains.resolved(model.nv, regressor.count)
+        # a Γ of another length than this regressor's is for the controller to refuse (pd-gravity has none)
+        gamma = given.get("Gamma")
+        fits = gamma is not None and np.size(gamma) in (1, regressor.count)
         for message in sampling.margin_warnings(
             scales,
             dt,
             names,
-            K=sized["K"] if "K" in given else None,
-            Lambda=sized["Lambda"] if "Lambda" in given else None,
-            Gamma=sized["Gamma"] if "Gamma" in given else None,
+            K=broadcast(gains.K, model.nv, "K") if "K" in given else None,
+            Lambda=broadcast(gains.Lambda, model.nv, "Lambda") if "Lambda" in given else None,
+            Gamma=broadcast(gains.Gamma, regressor.count, "Gamma") if fits else None,
         ):
             warnings.warn(message, SamplingMarginWarning, stacklevel=3)
         return gains
