@@ -206,7 +206,7 @@ def test_complete_gains_that_break_the_margin_warn_too(elbow):
 
 
 def test_a_gamma_for_another_regressor_is_refused_only_where_it_is_used(elbow):
-    """pd-gravity has no Γ: five entries (the paper's regressor) do not stop it; proposed (base regressor) refuses them."""
+    """pd-gravity has no Γ: five entries (the paper's regressor) do not stop it; proposed (base) refuses them."""
     gains = AdaptiveSaturatedGains.paper(Gamma=(0.2, 0.2, 0.2, 0.2, 0.2))
     controller = elbowsat.controllers.PDGravityController(elbow, gains=gains)
     np.testing.assert_array_equal(controller.K, [15.0, 3.0])
