@@ -5,7 +5,7 @@ Run from the repository root (about 10 minutes on 2 cores)::
     python docs/make_robots.py [--workers N] [--only NAME ...]
 
 For each URDF that ``elbowsat.load_robot`` accepts, it runs the generic default scenario (the move
-of ``elbowsat/scenario.py: _default_move`` in 2 s, 6 s in all, dt = 1 ms, the default gains and
+of ``elbowsat/trajectories/default_move.py: default_move`` in 2 s, 6 s in all, dt = 1 ms, the default gains and
 disturbance), and records the outcome and the feasibility said before the run. The registered
 robots (planar_elbow, ur5, panda) run their shipped default scenarios. URDFs that ``load_robot``
 refuses are listed with the reason.
@@ -35,7 +35,7 @@ _MIMIC = re.compile(r"has mimic joints (\[[^\]]*\])")
 
 
 def _urdfs() -> list[str]:
-    from elbowsat.robots import ROBOTS, example_robot_data_dir
+    from elbowsat.models.robots import ROBOTS, example_robot_data_dir
 
     share = example_robot_data_dir()
     found = sorted(str(p) for p in (share / "example-robot-data" / "robots").rglob("*.urdf"))

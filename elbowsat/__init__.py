@@ -6,7 +6,6 @@ paper's Section 4. ``import elbowsat`` imports neither matplotlib nor meshcat.
 """
 
 from elbowsat._version import __version__
-from elbowsat.base_parameters import BaseParameters, base_parameters
 from elbowsat.controllers import (
     CONTROLLERS,
     AdaptiveSaturatedController,
@@ -15,7 +14,6 @@ from elbowsat.controllers import (
     ControllerState,
     LiteralAdaptiveSaturatedController,
 )
-from elbowsat.dynamics import Dynamics
 from elbowsat.exceptions import (
     ElbowsatError,
     ElbowsatWarning,
@@ -35,13 +33,15 @@ from elbowsat.exceptions import (
     UnknownRobotError,
 )
 from elbowsat.model_reference import ModelReference, lemma1_gain, lemma1_gain_printed
+from elbowsat.models.base_parameters import BaseParameters, base_parameters
+from elbowsat.models.dynamics import Dynamics
+from elbowsat.models.regressor import ElbowPaperRegressor, Regressor, SlotineLiRegressor, make_regressor
+from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.plant import Plant
-from elbowsat.regressor import ElbowPaperRegressor, Regressor, SlotineLiRegressor, make_regressor
 from elbowsat.replay import replay  # imports meshcat only when called
 from elbowsat.result import SimulationResult, load_result
-from elbowsat.robots import ROBOTS, Robot, load_robot
 from elbowsat.saturation import saturate
-from elbowsat.scenario import Scenario, default_scenario, load_scenario
+from elbowsat.sim import Scenario, default_scenario, load_scenario
 from elbowsat.simulation import simulate
 from elbowsat.trajectories import Cubic, Quintic, Reference, Trajectory
 

@@ -38,10 +38,11 @@ from typing import Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from elbowsat._version import versions
 from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
 from elbowsat.controllers.kernels import KERNEL_VARIABLE
 from elbowsat.controllers.sliding import sliding_errors
-from elbowsat.scenario import Scenario, load_scenario, versions
+from elbowsat.sim import Scenario, load_scenario
 from elbowsat.simulation import simulate
 
 __all__ = ["DEFAULT_ROBOTS", "TARGETS", "BenchmarkRecord", "environment", "format_table", "run_benchmark"]

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
-from elbowsat.regressor import SlotineLiRegressor
+from elbowsat.models.regressor import SlotineLiRegressor
 
 __all__ = ["Timing", "clock_overhead_ns", "kernel_breakdown", "per_call_ns", "replay_paths"]
 

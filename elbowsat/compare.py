@@ -20,11 +20,12 @@ from pathlib import Path
 from typing import Any
 
 from elbowsat._validation import format_choices
+from elbowsat._version import versions
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.exceptions import ElbowsatError, OptionError, ScenarioError
 from elbowsat.io import write_json
 from elbowsat.result import SimulationResult, load_result
-from elbowsat.scenario import Scenario, versions
+from elbowsat.sim.scenario import Scenario
 
 __all__ = [
     "COMPARISON_FILE",
@@ -105,7 +106,7 @@ def parse_controllers(text: str | None) -> list[str]:
 
 def scenario_label(path: str | os.PathLike[str] | None, robot: str | None = None) -> str:
     """The name a comparison's scenario is known by: the file's stem, or the robot's default comparison."""
-    from elbowsat.scenario import COMPARISON_DEFAULTS
+    from elbowsat.sim.loading import COMPARISON_DEFAULTS
 
     if path is not None:
         return Path(path).stem

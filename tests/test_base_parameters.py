@@ -13,7 +13,7 @@ ROBOT_NAMES = ("planar_elbow", "ur5", "panda")
 
 @pytest.fixture(scope="module")
 def bases(robots):
-    return {name: elbowsat.base_parameters(robots[name].model) for name in ROBOT_NAMES}
+    return {name: elbowsat.models.base_parameters(robots[name].model) for name in ROBOT_NAMES}
 
 
 def _stacked_regressor(model, rng, random_configuration, samples):
@@ -85,8 +85,8 @@ def test_basis_is_read_only(bases, name):
 
 
 def test_base_parameters_are_deterministic(elbow):
-    first = elbowsat.base_parameters(elbow.model)
-    second = elbowsat.base_parameters(elbow.model)
+    first = elbowsat.models.base_parameters(elbow.model)
+    second = elbowsat.models.base_parameters(elbow.model)
     np.testing.assert_array_equal(first.T, second.T)
     assert first.names == second.names
 

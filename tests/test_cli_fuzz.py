@@ -29,7 +29,7 @@ from hypothesis import strategies as st
 
 import elbowsat
 from elbowsat.cli import main
-from elbowsat.robots import robots_dir
+from elbowsat.models.robots import robots_dir
 
 ELBOW_URDF = (robots_dir() / "planar_elbow.urdf").read_text(encoding="utf-8")
 WORK = Path(tempfile.mkdtemp(prefix="elbowsat-fuzz-"))

@@ -22,9 +22,10 @@ from pathlib import Path
 import pytest
 
 import elbowsat
-from elbowsat import scenario as scenario_module
 from elbowsat.cli import _parser, main
 from elbowsat.result import SERIES
+from elbowsat.sim import schema
+from elbowsat.sim.loading import shipped_scenarios
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -88,9 +89,9 @@ def test_toml_blocks_are_scenarios(block, workdir, monkeypatch):
     monkeypatch.chdir(workdir)
     if "invalid TOML" in text:
         with pytest.raises(elbowsat.ScenarioError, match="Cannot overwrite a value"):
-            scenario_module._parse_toml(text, "both.toml")
+            schema.parse_toml(text, "both.toml")
         return
-    data = scenario_module._parse_toml(text, path.name)
+    data = schema.parse_toml(text, path.name)
     if "base" in data:  # a sweep file (docs/sweep.md): tests/test_sweep.py checks those
         from elbowsat.sweep import load_sweep
 
@@ -181,11 +182,11 @@ def _table_keys(markdown: str, heading: str) -> set[str]:
 
 def test_scenarios_md_lists_every_key_and_no_other():
     text = _doc("scenarios.md")
-    top = {key for key, kind in scenario_module._TOP.items() if kind != "table"}
+    top = {key for key, kind in schema.TOP.items() if kind != "table"}
     assert _table_keys(text, "### Top level") == top
-    assert _table_keys(text, "### `[trajectory]`") == set(scenario_module._TRAJECTORY)
-    assert _table_keys(text, "### `[plant]`") == set(scenario_module._PLANT)
-    assert _table_keys(text, "### `[output]`") == set(scenario_module._OUTPUT)
+    assert _table_keys(text, "### `[trajectory]`") == set(schema.TRAJECTORY)
+    assert _table_keys(text, "### `[plant]`") == set(schema.PLANT)
+    assert _table_keys(text, "### `[output]`") == set(schema.OUTPUT)
 
 
 def test_scenarios_md_lists_every_metric_series_and_exit_code(section4_result):
@@ -221,5 +222,5 @@ def test_help_lists_controllers_and_shipped_scenarios(capsys):
         with pytest.raises(SystemExit):
             main([command, "--help"])
         out = capsys.readouterr().out
-        for name in [*elbowsat.CONTROLLERS, *scenario_module.shipped_scenarios()]:
+        for name in [*elbowsat.CONTROLLERS, *shipped_scenarios()]:
             assert name in out, (command, name)

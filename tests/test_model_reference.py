@@ -13,7 +13,7 @@ import pinocchio as pin
 import pytest
 
 import elbowsat
-from elbowsat.inertial import scaled_model
+from elbowsat.models.inertial import scaled_model
 
 ROBOT_NAMES = ("planar_elbow", "ur5", "panda")
 

@@ -70,6 +70,39 @@ def test_all_of_every_module_names_what_it_defines():
             assert hasattr(module, name), f"{module_name}.__all__ names {name!r}, which does not exist"
 
 
+#: Modules that moved into a subpackage, and where they went: the old import paths still work
+#: (`elbowsat.plant`, whose `Plant` is `PinocchioPlant` under its historical name, is tested in test_plants.py).
+MOVED = {
+    "elbowsat.robots": "elbowsat.models.robots",
+    "elbowsat.dynamics": "elbowsat.models.dynamics",
+    "elbowsat.inertial": "elbowsat.models.inertial",
+    "elbowsat.base_parameters": "elbowsat.models.base_parameters",
+    "elbowsat.regressor": "elbowsat.models.regressor",
+    "elbowsat.configurations": "elbowsat.models.configurations",
+    "elbowsat.replay": "elbowsat.viz.replay",
+    "elbowsat.plotting": "elbowsat.viz.plotting",
+}
+
+
+@pytest.mark.parametrize("old, new", sorted(MOVED.items()))
+def test_a_moved_module_keeps_its_old_import_path(old, new):
+    shim, moved = __import__(old, fromlist=["_"]), __import__(new, fromlist=["_"])
+    names = getattr(shim, "__all__", moved.__all__)  # a star import re-exports the moved module's __all__
+    assert names, f"{old} re-exports nothing"
+    for name in names:  # the very objects, so isinstance checks and identity hold across both paths
+        assert getattr(shim, name) is getattr(moved, name), f"{old}.{name} is not {new}.{name}"
+
+
+def test_the_scenario_shim_re_exports_the_sim_package():
+    import elbowsat.scenario as shim
+    import elbowsat.sim as sim
+
+    for name in shim.__all__:
+        assert name == "versions" or getattr(shim, name) is getattr(sim, name, None) or name.isupper(), name
+    assert shim.Scenario is sim.Scenario and shim.load_scenario is sim.load_scenario
+    assert shim.scenario_keys() == sim.scenario_keys()
+
+
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
 def test_every_module_has_a_docstring(path):
     docstring = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8")))
@@ -128,7 +161,7 @@ def test_changelog_exists_in_keep_a_changelog_form():
 
 
 def test_bundled_robot_is_found():
-    from elbowsat.robots import robots_dir
+    from elbowsat.models.robots import robots_dir
 
     assert (robots_dir() / "planar_elbow.urdf").is_file()
 

@@ -13,7 +13,7 @@ from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.gains import smallest_effective_inertia
 from elbowsat.controllers.pid_antiwindup import PIDAntiWindupController, PIDGains
 from elbowsat.exceptions import ElbowsatError, InvalidGainError, ScenarioError
-from elbowsat.inertial import scaled_model
+from elbowsat.models.inertial import scaled_model
 
 DT = 0.001
 TIGHT = np.array([1.0, 0.5])  # N·m: binds for any sizeable error

@@ -752,7 +752,7 @@ def test_key_samples_are_no_denser_than_fps_and_reproduce_the_motion():
 @pytest.fixture(scope="module")
 def ur5_by_path(tmp_path_factory) -> Path:
     """A short UR5 run whose URDF is a copy elsewhere, with its package://example-robot-data/ meshes."""
-    from elbowsat.robots import load_robot
+    from elbowsat.models.robots import load_robot
 
     folder = tmp_path_factory.mktemp("ur5")
     urdf = folder / "copy" / "ur5.urdf"

@@ -115,14 +115,15 @@ def test_compare_saves_every_controller_so_far(tmp_path):
 def test_a_signal_while_the_files_are_written_lets_them_finish(tmp_path, monkeypatch, capsys):
     """SIGINT sent to this process while ``simulate`` draws its figures (in-process ``main``)."""
     from elbowsat import cli
+    from elbowsat.sim import commands
 
-    draw = cli._figures
+    draw = commands.draw_figures
 
     def figures_then_signal(result, out):
         os.kill(os.getpid(), signal.SIGINT)  # handled by StopOnSignal: a flag, no exception
         return draw(result, out)
 
-    monkeypatch.setattr(cli, "_figures", figures_then_signal)
+    monkeypatch.setattr(commands, "draw_figures", figures_then_signal)
     scenario = tmp_path / "short.toml"
     scenario.write_text("duration = 0.2\n", encoding="utf-8")
     out = tmp_path / "R"

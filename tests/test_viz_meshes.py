@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from elbowsat.robots import example_robot_data_dir
+from elbowsat.models.robots import example_robot_data_dir
 from elbowsat.viz.meshes import mesh_uris, missing_meshes, package_dirs, resolve_mesh
 
 URDF = """<?xml version="1.0"?>

@@ -16,7 +16,7 @@ import pinocchio as pin
 import pytest
 
 import elbowsat
-from elbowsat.robots import example_robot_data_dir
+from elbowsat.models.robots import example_robot_data_dir
 
 DURATION = 3.0  # [s]: the 2-s default move and 1 s to settle
 

@@ -50,10 +50,10 @@ from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
 from elbowsat.controllers.kernels import resolve_kernel
 from elbowsat.controllers.sliding import sliding_errors
-from elbowsat.inertial import scaled_model
 from elbowsat.model_reference import ModelReference, ReferenceMaps
-from elbowsat.regressor import Regressor, make_regressor
-from elbowsat.robots import Robot
+from elbowsat.models.inertial import scaled_model
+from elbowsat.models.regressor import Regressor, make_regressor
+from elbowsat.models.robots import Robot
 from elbowsat.saturation import saturate
 
 if TYPE_CHECKING:
@@ -118,13 +118,13 @@ class AdaptiveSaturatedController(Controller):
     """Adaptive control with input saturation, unknown input scaling and disturbances.
 
     Args:
-        model: A :class:`~elbowsat.robots.Robot` or a ``pinocchio.Model`` with the URDF's
+        model: A :class:`~elbowsat.models.robots.Robot` or a ``pinocchio.Model`` with the URDF's
             inertial parameters; the controller uses them only for θ̂(0) and the nominal model.
         dt: Control period in s.
         torque_limit: Input bound ū in N·m, scalar or shape (nv,); default: the robot's.
         gains: :class:`AdaptiveSaturatedGains`; default :meth:`AdaptiveSaturatedGains.for_model`.
         regressor: ``"base"`` (default), ``"standard"``, ``"paper"`` (the elbow's (54)) or a
-            :class:`~elbowsat.regressor.Regressor`.
+            :class:`~elbowsat.models.regressor.Regressor`.
         nominal: Nominal model for D0 and C0; default: the model with its inertial parameters
             multiplied by ``gains.nominal_scale``.
         kernel: ``"auto"``, ``"numba"`` or ``"numpy"`` (:mod:`elbowsat.controllers.kernels`); None

@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._validation import format_choices, readonly
 from elbowsat.exceptions import InvalidGainError, NonFiniteError, RobotError, ScenarioError, ShapeError
-from elbowsat.robots import Robot
+from elbowsat.models.robots import Robot
 from elbowsat.saturation import saturate
 
 if TYPE_CHECKING:
@@ -51,7 +51,7 @@ class Controller(ABC):
     one period on each :meth:`update`.
 
     Args:
-        model: A :class:`~elbowsat.robots.Robot` or a ``pinocchio.Model``.
+        model: A :class:`~elbowsat.models.robots.Robot` or a ``pinocchio.Model``.
         dt: Control period in s.
         torque_limit: Bound ū in N·m, scalar or shape (nv,). Default: the robot's, or the model's
             ``effortLimit``.

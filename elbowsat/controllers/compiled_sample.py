@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from elbowsat.controllers.adaptive_saturated import _MAX_ITERATIONS, _TOLERANCE, back_at_rest
 from elbowsat.controllers.base import ControllerState
 from elbowsat.controllers.sample_kernel import _DONE, _NEEDS_MAPS, _errors, _law, _rest
-from elbowsat.regressor import SlotineLiRegressor
+from elbowsat.models.regressor import SlotineLiRegressor
 
 if TYPE_CHECKING:
     from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController

@@ -20,8 +20,8 @@ from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import broadcast, gain_values
 from elbowsat.controllers.sampling import K_MARGIN
 from elbowsat.exceptions import InvalidGainError
-from elbowsat.inertial import scaled_model
-from elbowsat.robots import Robot
+from elbowsat.models.inertial import scaled_model
+from elbowsat.models.robots import Robot
 
 if TYPE_CHECKING:
     from elbowsat.plants.base import Plant
@@ -36,7 +36,7 @@ class ComputedTorqueController(Controller):
     """Inverse dynamics of a model with PD feedback.
 
     Args:
-        model: A :class:`~elbowsat.robots.Robot` or a ``pinocchio.Model``.
+        model: A :class:`~elbowsat.models.robots.Robot` or a ``pinocchio.Model``.
         dt: Control period in s.
         torque_limit: Bound ū in N·m; default: the robot's.
         omega_n: Natural frequency ω_n of the error dynamics in rad/s: K_p = ω_n², K_d = 2ω_n; default

@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._validation import as_vector, readonly
 from elbowsat.exceptions import InvalidGainError, SamplingMarginWarning, ShapeError
-from elbowsat.regressor import Regressor
+from elbowsat.models.regressor import Regressor
 
 __all__ = ["PAPER_SCENARIO", "AdaptiveSaturatedGains", "gain_values", "smallest_effective_inertia"]
 
@@ -182,7 +182,7 @@ class AdaptiveSaturatedGains:
                 :func:`~elbowsat.controllers.sampling.default_gains`), or D(q) is singular.
         """
         from elbowsat.controllers import sampling
-        from elbowsat.regressor import make_regressor
+        from elbowsat.models.regressor import make_regressor
 
         if not (np.isfinite(dt) and dt > 0):
             raise InvalidGainError(f"dt must be a positive period in s, got {dt}")

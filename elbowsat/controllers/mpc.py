@@ -47,8 +47,8 @@ from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import broadcast, gain_values
 from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem, true_plant
 from elbowsat.exceptions import InvalidGainError
-from elbowsat.inertial import scaled_model
-from elbowsat.robots import Robot
+from elbowsat.models.inertial import scaled_model
+from elbowsat.models.robots import Robot
 
 if TYPE_CHECKING:
     from elbowsat.plants.base import Plant
@@ -133,7 +133,7 @@ class MPCController(Controller):
     """Receding-horizon tracking with the torque box, on the nominal model.
 
     Args:
-        model: A :class:`~elbowsat.robots.Robot` or a ``pinocchio.Model``.
+        model: A :class:`~elbowsat.models.robots.Robot` or a ``pinocchio.Model``.
         dt: Control period in s.
         torque_limit: Bound ū in N·m; default: the robot's.
         options: :class:`MPCOptions`; default the defaults.

@@ -47,7 +47,7 @@ from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import broadcast, gain_values
 from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem, true_plant
 from elbowsat.exceptions import InvalidGainError, ScenarioError
-from elbowsat.robots import Robot
+from elbowsat.models.robots import Robot
 
 if TYPE_CHECKING:
     from elbowsat.plants.base import Plant
@@ -116,7 +116,7 @@ class OptimalController(Controller):
     which :func:`~elbowsat.simulation.simulate` hands over (:meth:`prepare`).
 
     Args:
-        model: A :class:`~elbowsat.robots.Robot` or a ``pinocchio.Model``.
+        model: A :class:`~elbowsat.models.robots.Robot` or a ``pinocchio.Model``.
         dt: Control period in s.
         torque_limit: Bound ū in N·m; default: the robot's.
         options: :class:`OptimalOptions`.

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from elbowsat.controllers.computed_torque import ComputedTorqueController
 from elbowsat.exceptions import ScenarioError
-from elbowsat.robots import Robot
+from elbowsat.models.robots import Robot
 
 if TYPE_CHECKING:
     from elbowsat.plants.base import Plant

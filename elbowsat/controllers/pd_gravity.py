@@ -16,8 +16,8 @@ from numpy.typing import ArrayLike, NDArray
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import AdaptiveSaturatedGains, broadcast
 from elbowsat.controllers.sliding import sliding_errors
-from elbowsat.inertial import scaled_model
-from elbowsat.robots import Robot
+from elbowsat.models.inertial import scaled_model
+from elbowsat.models.robots import Robot
 
 if TYPE_CHECKING:
     pass
@@ -29,7 +29,7 @@ class PDGravityController(Controller):
     """PD plus gravity compensation on the nominal model.
 
     Args:
-        model: A :class:`~elbowsat.robots.Robot` or a ``pinocchio.Model``.
+        model: A :class:`~elbowsat.models.robots.Robot` or a ``pinocchio.Model``.
         dt: Control period in s.
         torque_limit: Bound ū in N·m; default: the robot's.
         gains: Gains whose Λ, K and ``nominal_scale`` are used; default

@@ -46,8 +46,8 @@ from numpy.typing import ArrayLike, NDArray
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import gain_values, smallest_effective_inertia
 from elbowsat.exceptions import InvalidGainError
-from elbowsat.inertial import scaled_model
-from elbowsat.robots import Robot
+from elbowsat.models.inertial import scaled_model
+from elbowsat.models.robots import Robot
 
 if TYPE_CHECKING:
     from elbowsat.plants.base import Plant
@@ -124,7 +124,7 @@ class PIDAntiWindupController(Controller):
     """PID per joint, gravity feedforward from the nominal model, anti-windup.
 
     Args:
-        model: A :class:`~elbowsat.robots.Robot` or a ``pinocchio.Model``.
+        model: A :class:`~elbowsat.models.robots.Robot` or a ``pinocchio.Model``.
         dt: Control period in s.
         torque_limit: Bound ū in N·m; default: the robot's.
         gains: Tuning constants; default :class:`PIDGains`.

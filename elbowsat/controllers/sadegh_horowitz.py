@@ -28,12 +28,12 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from elbowsat.configurations import configuration_from_unit
 from elbowsat.controllers.gains import AdaptiveSaturatedGains, gain_values
 from elbowsat.controllers.slotine_li import SlotineLiController
 from elbowsat.exceptions import InvalidGainError
-from elbowsat.regressor import Regressor
-from elbowsat.robots import Robot
+from elbowsat.models.configurations import configuration_from_unit
+from elbowsat.models.regressor import Regressor
+from elbowsat.models.robots import Robot
 
 __all__ = ["SadeghHorowitzController", "default_ka"]
 
@@ -42,7 +42,7 @@ class SadeghHorowitzController(SlotineLiController):
     """Desired compensation adaptive law (DCAL).
 
     Args:
-        model: A :class:`~elbowsat.robots.Robot` or a ``pinocchio.Model``.
+        model: A :class:`~elbowsat.models.robots.Robot` or a ``pinocchio.Model``.
         dt: Control period in s.
         torque_limit: Bound ū in N·m; default: the robot's.
         gains: Gains whose Λ, K, Γ and θ̂(0) are used; default as ``proposed``.

@@ -5,7 +5,7 @@ r"""The per-sample math of ``proposed``, compiled with numba (``pip install 'elb
 equations in the same order as its numpy path, in two compiled functions around the Pinocchio calls:
 
 1. :func:`_errors`: p of (4), r of (5), ω and ω̇ of (7), and the polarization arguments
-   (q̇ ± ω)/2 of :class:`~elbowsat.regressor.SlotineLiRegressor`;
+   (q̇ ± ω)/2 of :class:`~elbowsat.models.regressor.SlotineLiRegressor`;
 2. Pinocchio: the two regressor calls of (8), and only when (16) is needed, D0⁻¹ and C0;
 3. :func:`_law`: Y of (8) from the two calls, v of (26), the shortcut decision of
    ``_resolve_loop``, the affine maps of (16) (:class:`~elbowsat.model_reference.ReferenceMaps`),

@@ -45,9 +45,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from elbowsat.configurations import configuration_from_unit, halton_points
 from elbowsat.exceptions import InvalidGainError
-from elbowsat.regressor import Regressor
+from elbowsat.models.configurations import configuration_from_unit, halton_points
+from elbowsat.models.regressor import Regressor
 
 __all__ = [
     "GAMMA_MARGIN",

@@ -19,8 +19,8 @@ from numpy.typing import ArrayLike, NDArray
 from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
 from elbowsat.controllers.sliding import sliding_errors
-from elbowsat.regressor import Regressor, make_regressor
-from elbowsat.robots import Robot
+from elbowsat.models.regressor import Regressor, make_regressor
+from elbowsat.models.robots import Robot
 
 if TYPE_CHECKING:
     pass
@@ -32,11 +32,11 @@ class SlotineLiController(Controller):
     """Slotine–Li adaptive control.
 
     Args:
-        model: A :class:`~elbowsat.robots.Robot` or a ``pinocchio.Model``.
+        model: A :class:`~elbowsat.models.robots.Robot` or a ``pinocchio.Model``.
         dt: Control period in s.
         torque_limit: Bound ū in N·m; default: the robot's.
         gains: Gains whose Λ, K, Γ and θ̂(0) are used; default as ``proposed``.
-        regressor: ``"base"``, ``"standard"``, ``"paper"`` or a :class:`~elbowsat.regressor.Regressor`.
+        regressor: ``"base"``, ``"standard"``, ``"paper"`` or a :class:`~elbowsat.models.regressor.Regressor`.
     """
 
     name = "slotine-li"

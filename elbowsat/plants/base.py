@@ -21,9 +21,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._validation import as_vector, readonly
 from elbowsat.exceptions import InvalidGainError
-from elbowsat.inertial import with_payload
+from elbowsat.models.inertial import with_payload
+from elbowsat.models.robots import Robot
 from elbowsat.plants.sensor import Sensor
-from elbowsat.robots import Robot
 
 __all__ = ["DEFAULT_COULOMB_WIDTH", "Plant", "PlantStep"]
 

@@ -9,11 +9,11 @@ import numpy as np
 
 from elbowsat._validation import format_choices
 from elbowsat.exceptions import InvalidGainError, ScenarioError, ShapeError
+from elbowsat.models.robots import Robot
 from elbowsat.plants.base import DEFAULT_COULOMB_WIDTH, Plant
 from elbowsat.plants.mujoco import MujocoPlant
 from elbowsat.plants.pinocchio import PinocchioPlant
 from elbowsat.plants.sensor import VELOCITY_MODES, Sensor, check_cutoff
-from elbowsat.robots import Robot
 
 __all__ = ["ENGINES", "SENSOR_STREAM", "build_plant", "check_realism"]
 

@@ -23,7 +23,8 @@ def sweep_command(args: argparse.Namespace) -> int:
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from elbowsat.cli import EXIT_DIVERGED, EXIT_OK, _console
+    from elbowsat._terminal import EXIT_DIVERGED, EXIT_OK
+    from elbowsat._terminal import console as _console
     from elbowsat.exceptions import SweepAbortedError
     from elbowsat.sweep import load_sweep, run_sweep
 

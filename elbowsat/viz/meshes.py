@@ -30,7 +30,7 @@ def _search_path(urdf_path: Path) -> list[Path]:
     """The package path of ``urdf_path``: ROS_PACKAGE_PATH, example-robot-data, the URDF's ancestors."""
     dirs = [Path(p) for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
     try:
-        from elbowsat.robots import example_robot_data_dir
+        from elbowsat.models.robots import example_robot_data_dir
 
         dirs.append(example_robot_data_dir())
     except Exception:

@@ -35,8 +35,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple, overload
 import pinocchio as pin
 
 from elbowsat.exceptions import ElbowsatError, ReplayError
+from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.result import RUN_FILE, SimulationResult, load_result
-from elbowsat.robots import ROBOTS, Robot, load_robot
 from elbowsat.viz import meshes as mesh_files
 from elbowsat.viz.scene import FPS, draw, make_actor, node_name
 from elbowsat.viz.server import LOOPBACK, Server, start_server, stop_server

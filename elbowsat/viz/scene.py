@@ -21,8 +21,8 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from elbowsat.exceptions import ReplayError
+from elbowsat.models.robots import Robot
 from elbowsat.result import SimulationResult
-from elbowsat.robots import Robot
 
 __all__ = ["FPS", "KEY_TOLERANCE", "Actor", "draw", "key_samples", "make_actor", "node_name"]
 

@@ -1,0 +1,68 @@
+"""Reading scenarios: a TOML file, a shipped scenario by name, or a robot's defaults."""
+
+from __future__ import annotations
+
+import importlib.resources
+import os
+from pathlib import Path
+
+from elbowsat._validation import format_choices
+from elbowsat.exceptions import ScenarioError
+from elbowsat.sim.scenario import Scenario, default_scenario
+from elbowsat.sim.schema import parse_toml
+
+__all__ = ["COMPARISON_DEFAULTS", "load_comparison_scenario", "load_scenario", "shipped_scenarios"]
+
+
+def shipped_scenarios() -> dict[str, Path]:
+    """The scenarios shipped with elbowsat, by name (``elbowsat/scenarios/<name>.toml``)."""
+    folder = Path(str(importlib.resources.files("elbowsat"))) / "scenarios"
+    return {path.stem: path for path in sorted(folder.glob("*.toml"))}
+
+
+#: Default comparison scenario of each registered robot (``elbowsat compare --robot NAME``).
+COMPARISON_DEFAULTS = {"planar_elbow": "planar_elbow", "ur5": "ur5_binding", "panda": "panda_binding"}
+
+
+def load_comparison_scenario(path: str | os.PathLike[str] | None = None, *, robot: str | None = None) -> Scenario:
+    """The scenario of ``elbowsat compare``: ``path``, else the robot's default comparison scenario."""
+    if path is None and (robot or "planar_elbow") in COMPARISON_DEFAULTS:
+        path = COMPARISON_DEFAULTS[robot or "planar_elbow"]
+        robot = None
+    return load_scenario(path, robot=robot)
+
+
+def load_scenario(
+    path: str | os.PathLike[str] | None = None, *, robot: str | None = None, controller: str | None = None
+) -> Scenario:
+    """Read a scenario TOML file (or only the defaults when ``path`` is None).
+
+    Args:
+        path: The ``.toml`` file, or the name of a shipped scenario (see :func:`shipped_scenarios`).
+        robot: Override of its ``robot`` key.
+        controller: Override of its ``controller`` key.
+
+    Raises:
+        ScenarioError: If the file is missing, is not valid TOML, or has a bad key or value.
+    """
+    if path is None:  # the robot's default scenario itself, its [controller] table included
+        name = robot or "planar_elbow"
+        return Scenario.from_dict(default_scenario(name).to_dict(), robot=name, controller=controller)
+    file = Path(path)
+    if not file.is_file():
+        shipped = shipped_scenarios()
+        if str(path) not in shipped:
+            raise ScenarioError(
+                f"scenario file not found: {file} (shipped scenarios are {format_choices(list(shipped))})"
+            )
+        file = shipped[str(path)]
+    try:
+        text = file.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{file} is not a TOML text file (byte {exc.start} is not UTF-8): give a .toml scenario"
+        ) from exc
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario {file}: {exc.strerror or exc}") from exc
+    data = parse_toml(text, str(file))
+    return Scenario.from_dict(data, robot=robot, controller=controller)

@@ -1,0 +1,153 @@
+"""The scenario schema: every key a scenario TOML accepts, its kind, and the checks of one value.
+
+:meth:`~elbowsat.sim.scenario.Scenario.from_dict` validates against these tables;
+:func:`scenario_keys` lists them as dotted names for ``elbowsat sweep``; the scenario reference
+(docs/scenarios.md) documents the same keys, and tests/test_docs.py keeps the two equal.
+"""
+
+from __future__ import annotations
+
+import difflib
+import sys
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from elbowsat._validation import format_choices
+from elbowsat.exceptions import ScenarioError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["KINDS", "OUTPUT", "PLANT", "SENSOR", "TABLES", "TOP", "TRAJECTORY", "parse_toml", "scenario_keys"]
+
+#: Top-level keys and their kinds ("table" for a TOML table).
+TOP = {
+    "robot": "string",
+    "controller": "string",
+    "duration": "number",
+    "dt": "number",
+    "seed": "integer",
+    "settle_tolerance": "number",
+    "locked_joints": "strings",
+    "tip_frame": "string",
+    "trajectory": "table",
+    "plant": "table",
+    "sensor": "table",
+    "controller_options": "table",
+    "output": "table",
+}
+#: ``[output]``: what a run records.
+OUTPUT = {"log_every": "integer"}
+#: ``[trajectory]``: the reference move.
+TRAJECTORY = {"kind": "string", "q0": "vector", "qf": "vector", "td": "number"}
+#: ``[plant]``: the simulated arm and its actuators.
+PLANT = {
+    "torque_limit": "diagonal",
+    "input_scaling": "diagonal",
+    "disturbance": "number",
+    "payload": "number",
+    "substeps": "integer",
+    "viscous_friction": "diagonal",
+    "coulomb_friction": "diagonal",
+    "coulomb_width": "number",
+    "armature": "diagonal",
+    "delay": "integer",
+    "engine": "string",
+}
+#: ``[sensor]``: what the controller measures.
+SENSOR = {
+    "position_resolution": "number",
+    "position_noise": "number",
+    "velocity_noise": "number",
+    "velocity": "string",
+    "velocity_cutoff": "number",
+}
+#: The tables with a fixed set of keys, by name; ``[controller]`` takes the controller's options.
+TABLES = {"trajectory": TRAJECTORY, "plant": PLANT, "sensor": SENSOR, "output": OUTPUT}
+#: Each kind of value, as an error message names it.
+KINDS = {
+    "number": "a number",
+    "integer": "an integer",
+    "string": "a string",
+    "vector": "a list of numbers",
+    "diagonal": "a number or a list of numbers",
+    "strings": "a list of strings",
+    "table": "a table",
+}
+
+
+def scenario_keys() -> list[str]:
+    """Every key a scenario accepts, as dotted names: ``duration``, ``plant.payload``, ``controller.K``.
+
+    Read from the tables that :meth:`~elbowsat.sim.scenario.Scenario.from_dict` validates against:
+    the top-level keys, then each table's keys, and ``controller.<option>`` for the options of every
+    registered controller. ``elbowsat sweep`` uses this list for its dotted keys.
+    """
+    from elbowsat.controllers import CONTROLLERS
+
+    keys: list[str] = []
+    for key, kind in TOP.items():
+        if kind != "table":
+            keys.append(key)
+        elif key == "controller_options":  # the TOML [controller] table
+            options = dict.fromkeys(option for cls in CONTROLLERS.values() for option in cls.options)
+            keys += [f"controller.{option}" for option in options]
+        else:
+            keys += [f"{key}.{sub}" for sub in TABLES[key]]
+    return keys
+
+
+def parse_toml(text: str, origin: str) -> dict[str, Any]:
+    """Parse a scenario's TOML; the ``[controller]`` table is returned as ``controller_options``.
+
+    Raises:
+        ScenarioError: On invalid TOML, or nesting too deep to parse, naming ``origin``.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{origin} is not valid TOML: {exc}") from exc
+    except RecursionError as exc:
+        raise ScenarioError(f"{origin} is nested too deeply to be a scenario: flatten its arrays and tables") from exc
+    if isinstance(data.get("controller"), dict):
+        data["controller_options"] = data.pop("controller")
+        if "name" in data["controller_options"]:  # TOML holds the name in the table: `[controller] name = ...`
+            data["controller"] = data["controller_options"].pop("name")
+    return data
+
+
+def check_keys(values: Mapping[str, Any], allowed: Mapping[str, Any], prefix: str) -> None:
+    """Refuse a key not in ``allowed``, suggesting the closest one and listing the valid ones."""
+    for key in values:
+        if key not in allowed:
+            shown = [k for k in allowed if k != "controller_options"]
+            close = difflib.get_close_matches(key, shown, n=1)
+            hint = f" (did you mean {prefix}{close[0]!r}?)" if close else ""
+            raise ScenarioError(f"unknown scenario key {prefix}{key!r}{hint}: valid keys are {format_choices(shown)}")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def check_type(key: str, value: Any, kind: str) -> None:
+    """Refuse a value of the wrong kind (see :data:`KINDS`), a non-finite number or an empty vector."""
+    checks = {
+        "number": _is_number(value),
+        "integer": isinstance(value, int) and not isinstance(value, bool),
+        "string": isinstance(value, str),
+        "vector": isinstance(value, list) and all(_is_number(x) for x in value),
+        "diagonal": _is_number(value) or (isinstance(value, list) and all(_is_number(x) for x in value)),
+        "strings": isinstance(value, list) and all(isinstance(x, str) for x in value),
+        "table": isinstance(value, dict),
+    }
+    if not checks[kind]:
+        raise ScenarioError(f"scenario key {key!r} must be {KINDS[kind]}, got {value!r}")
+    if kind in ("number", "vector", "diagonal") and not np.all(np.isfinite(np.asarray(value, dtype=float))):
+        raise ScenarioError(f"scenario key {key!r} must be finite (TOML's inf and nan are refused), got {value!r}")
+    if kind == "vector" and not value:
+        raise ScenarioError(f"scenario key {key!r} must be a non-empty list of numbers, got []")
