@@ -5,9 +5,13 @@ The actuators deliver at most Ψ ū on each joint (Ψ the true input scaling of 
 
 .. math::
     \tau^{\mathrm{hold}}_i = |G_i(q_f)| + \bar w, \qquad
-    \tau^{\mathrm{path}}_i = \max_{t} |D(q_d)\ddot q_d + C(q_d, \dot q_d)\dot q_d + G(q_d)|_i + \bar w
+    \tau^{\mathrm{path}}_i = \max_{t} |(D(q_d) + J_a)\ddot q_d + C(q_d, \dot q_d)\dot q_d + G(q_d)
+        + b\,\dot q_d + f_c \tanh(\dot q_d / v_s)|_i + \bar w
 
-and the margins are ψ_i ū_i − τ_i in N·m. A negative hold margin means that no controller can hold
+with the plant's armature J_a and friction b, f_c (zero unless the scenario's ``[plant]`` table
+gives them; the smooth Coulomb term is the Pinocchio engine's, and MuJoCo's ``frictionloss`` is
+close to it), and the margins are ψ_i ū_i − τ_i in N·m. Coulomb friction is zero at rest in the
+smooth model, so it does not help the hold. A negative hold margin means that no controller can hold
 q_f: the run cannot settle. A negative path margin means that the desired motion asks for more than
 the bounds allow somewhere along the way, so the bounds will bind (the case the paper's design is
 for). Both are computed from the plant the scenario builds, which the controllers do not know.
@@ -15,12 +19,12 @@ for). Both are computed from the plant the scenario builds, which the controller
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.trajectories.base import Trajectory
 
@@ -36,7 +40,8 @@ class Feasibility(NamedTuple):
     Attributes:
         capacity: ψ_i ū_i, what the actuators deliver at their bound, shape (nv,).
         hold: |G_i(q_f)| + w̄, what holding the final configuration needs, shape (nv,).
-        path: max over the desired path of |RNEA_i(q_d, q̇_d, q̈_d)| + w̄, shape (nv,).
+        path: max over the desired path of |RNEA_i(q_d, q̇_d, q̈_d) + J_a q̈_d + τ_f(q̇_d)| + w̄,
+            shape (nv,).
     """
 
     capacity: NDArray[np.float64]
@@ -109,6 +114,9 @@ def assess(
     trajectory: Trajectory,
     horizon: float,
     dt: float,
+    *,
+    armature: ArrayLike = 0.0,
+    friction: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
 ) -> Feasibility:
     """The demands of ``trajectory`` on the true ``model`` against ``capacity``.
 
@@ -120,14 +128,21 @@ def assess(
         horizon: The run's duration in s; the path is sampled up to it, or up to t_d for a
             rest-to-rest move.
         dt: Sampling step of the path in s (the control period; coarser past 100 000 samples).
+        armature: Rotor inertia J_a reflected at each joint in kg·m², scalar or shape (nv,).
+        friction: τ_f(q̇) in N·m, shape (nv,), the friction the joints resist with
+            (:func:`~elbowsat.plants.pinocchio.friction_torque`); None for none.
     """
+    inertia = np.broadcast_to(np.asarray(armature, dtype=float), (model.nv,))
     data = model.createData()
     peak = np.zeros(model.nv)
     moving = min(horizon, float(getattr(trajectory, "td", horizon)))  # a rest-to-rest move holds q_f after t_d
     steps = max(min(round(moving / dt), _MAX_SAMPLES), 1)
     for t in np.linspace(0.0, moving, steps + 1):
         ref = trajectory(float(t))
-        peak = np.maximum(peak, np.abs(pin.rnea(model, data, ref.q, ref.v, ref.a)))
+        tau = pin.rnea(model, data, ref.q, ref.v, ref.a) + inertia * ref.a
+        if friction is not None:
+            tau = tau + friction(ref.v)
+        peak = np.maximum(peak, np.abs(tau))
     final = trajectory(horizon).q
     hold = np.abs(np.asarray(pin.computeGeneralizedGravity(model, data, final)))
     return Feasibility(np.asarray(capacity, dtype=float), hold + disturbance, peak + disturbance)

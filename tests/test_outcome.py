@@ -43,6 +43,27 @@ def test_hold_and_path_demands_match_the_analytic_elbow(analytic_elbow: Analytic
     np.testing.assert_allclose(report.hold_margin, report.capacity - report.hold)
 
 
+def test_the_path_demand_counts_the_plants_friction_and_armature(analytic_elbow: AnalyticElbow):
+    """path = max |(D + J_a) q̈_d + C q̇_d + G + b q̇_d + f_c tanh(q̇_d / v_s)| + w̄, from eq. (53)."""
+    b, fc, width, ja = np.array([0.5, 0.2]), np.array([0.3, 0.1]), 0.02, np.array([0.01, 0.02])
+    plant = {"viscous_friction": b.tolist(), "coulomb_friction": fc.tolist(), "coulomb_width": width}
+    scenario = elbowsat.Scenario.from_dict(
+        {**elbowsat.load_scenario("planar_elbow_binding").to_dict(), "plant": {**plant, "armature": ja.tolist()}}
+    )
+    setup = scenario.build()
+    report = scenario.feasibility(setup)
+    peak = np.zeros(2)
+    for t in np.arange(0.0, 0.5 + 1e-9, 1e-3):
+        ref = setup.trajectory(float(t))
+        tau = analytic_elbow.D(ref.q) @ ref.a + analytic_elbow.C(ref.q, ref.v) @ ref.v + analytic_elbow.G(ref.q)
+        tau = tau + ja * ref.a + b * ref.v + fc * np.tanh(ref.v / width)
+        peak = np.maximum(peak, np.abs(tau))
+    np.testing.assert_allclose(report.path, peak + 0.01, rtol=1e-6)
+    bare = elbowsat.load_scenario("planar_elbow_binding")
+    assert np.all(report.path > bare.feasibility(bare.build()).path)  # friction and armature cost torque
+    np.testing.assert_allclose(report.hold, np.abs(analytic_elbow.G(np.array([1.0, 2.0]))) + 0.01, rtol=1e-9)
+
+
 def test_an_infeasible_hold_is_warned_before_the_run_and_the_run_still_runs():
     data = {"duration": 0.2, "plant": {"torque_limit": [13.0, 0.5]}}  # the forearm alone needs ~0.4 N·m
     with pytest.warns(elbowsat.FeasibilityWarning, match=r"holding q_f needs .* on joint 'elbow'.*no controller"):

@@ -33,6 +33,7 @@ from elbowsat.models.regressor import Regressor
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.plants import Plant, build_plant
 from elbowsat.plants.factory import check_realism
+from elbowsat.plants.pinocchio import friction_torque
 from elbowsat.result import DEFAULT_SETTLE_TOLERANCE, SimulationResult
 from elbowsat.sim.schema import TABLES, TOP, check_keys, check_type, parse_toml
 from elbowsat.simulation import simulate
@@ -300,10 +301,28 @@ class Scenario:
         )
 
     def feasibility(self, setup: Setup) -> Feasibility:
-        """What holding q_f and following the path need from the true plant, against ψ ū (before the run)."""
+        """What holding q_f and following the path need from the true plant, against ψ ū (before the run).
+
+        The true plant's payload, armature and friction count; the controllers know none of them.
+        """
         plant = setup.plant
         capacity = np.asarray(plant.input_scaling) * np.asarray(plant.torque_limit)
-        return assess(plant.model, capacity, float(plant.disturbance), setup.trajectory, self.duration, self.dt)
+        friction = None
+        if plant.has_friction:
+
+            def friction(v: np.ndarray) -> np.ndarray:
+                return friction_torque(v, plant.viscous_friction, plant.coulomb_friction, plant.coulomb_width)
+
+        return assess(
+            plant.model,
+            capacity,
+            float(plant.disturbance),
+            setup.trajectory,
+            self.duration,
+            self.dt,
+            armature=plant.armature,
+            friction=friction,
+        )
 
 
 def default_scenario(robot: str) -> Scenario:
