@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, overload
 
 import pinocchio as pin
 
-from elbowsat.exceptions import ElbowsatError, ReplayError
+from elbowsat.exceptions import ElbowsatError, ReplayError, RunFileError
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.result import RUN_FILE, SimulationResult, load_result
 from elbowsat.viz import meshes as mesh_files
@@ -276,6 +276,8 @@ def _comparison(folder: Path) -> tuple[str, list[_Run]]:
 def _load(run_file: Path) -> SimulationResult:
     try:
         return load_result(run_file)
+    except RunFileError as exc:  # it names the file and the fix already: said once
+        raise ReplayError(str(exc)) from exc
     except (OSError, ValueError, KeyError) as exc:
         raise ReplayError(f"cannot read the run {run_file}: {exc}") from exc
 
