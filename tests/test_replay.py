@@ -414,7 +414,7 @@ def test_a_folder_that_is_not_a_run(make, tmp_path):
 
 def test_a_corrupt_run(tmp_path):
     (tmp_path / "run.npz").write_bytes(b"not an archive")
-    with pytest.raises(elbowsat.ReplayError, match="run.npz is truncated or not a zip archive") as info:
+    with pytest.raises(elbowsat.ReplayError, match=r"run\.npz is corrupt .*rerun the simulation") as info:
         elbowsat.replay(tmp_path, html=tmp_path / "x.html")
     assert str(info.value).count("run.npz") == 1  # the file is named once, not once per layer
 
