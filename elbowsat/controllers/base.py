@@ -264,6 +264,15 @@ class Controller(ABC):
         return ControllerState(u, v_req, u - v_req, self._last.eta, theta, 0.0, 0.0)
 
     @property
+    def state_view(self) -> ControllerState:
+        """Snapshot of the last :meth:`update` without copies (what the simulator logs each sample).
+
+        Its arrays are the controller's own: read them before the next :meth:`update` and never
+        write to them. :attr:`state` gives read-only copies.
+        """
+        return self._last
+
+    @property
     def state(self) -> ControllerState:
         """Snapshot of the last :meth:`update`, as read-only copies (see :class:`ControllerState`)."""
         s = self._last

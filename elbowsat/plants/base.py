@@ -146,13 +146,26 @@ class Plant(ABC):
             u_cmd: Torque that reaches the actuators in N·m, shape (nv,).
             dt: Control period in s.
         """
-        limit = self.torque_limit
-        violated = bool((np.abs(u_cmd) > limit).any())
-        u = np.minimum(np.maximum(u_cmd, self._lower), limit)  # np.clip's result, at a fifth of its cost
-        w = self.rng.uniform(-self.disturbance, self.disturbance, size=u.size) if self.disturbance else 0.0 * u
-        tau = self.input_scaling * u + w
+        u, w, tau, violated = self._actuators(u_cmd)
         q, v = self._advance(q, v, tau, dt)
         return PlantStep(q, v, u, w, violated)
+
+    def _actuators(
+        self, u_cmd: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], bool]:
+        """The actuators' part of a period: u = u_cmd clipped to ±ū, w, τ = Ψ u + w, and whether |u_cmd_i| > ū_i.
+
+        Returns:
+            u (N·m), the disturbance w drawn for the period (N·m), τ (N·m), each of shape (nv,), and
+            whether the command exceeded ū on some joint.
+        """
+        limit = self.torque_limit
+        u = np.minimum(np.maximum(u_cmd, self._lower), limit)  # np.clip's result, at a fifth of its cost
+        # |u_cmd_i| > ū_i only where the clipping changed u_cmd: the bytes compare first (cheap), the
+        # definition where they differ (NaN, another dtype or a clipped joint)
+        violated = u.tobytes() != np.asarray(u_cmd).tobytes() and bool((np.abs(u_cmd) > limit).any())
+        w = self.rng.uniform(-self.disturbance, self.disturbance, size=u.size) if self.disturbance else 0.0 * u
+        return u, w, self.input_scaling * u + w, violated
 
     @abstractmethod
     def _advance(

@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from elbowsat.controllers.kernels import resolve_kernel
 from elbowsat.plants.base import Plant
 
 __all__ = ["PinocchioPlant", "friction_torque"]
@@ -47,7 +48,7 @@ class PinocchioPlant(Plant):
 
     engine = "pinocchio"
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, kernel: str | None = None, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         if np.any(self.armature > 0):
             self._dynamics = self.model.copy()
@@ -57,6 +58,25 @@ class PinocchioPlant(Plant):
         self._dyn_data = self._dynamics.createData()
         self._friction = self.has_friction
         self._slope = np.sqrt(self.viscous_friction + self.coulomb_friction / self.coulomb_width)
+        n = self.model.nv
+        self._vector_space = self.model.nq == n  # then q ⊕ dq is q + dq (revolute and prismatic joints)
+        # RK4's work rows (see _rk4_vector): row i holds (q_i, v_i, a_i), so that x_i = (q_i, v_i) and
+        # k_i = (v_i, a_i) are both contiguous windows of it
+        stages = np.zeros((4, 3 * n))
+        self._rows = stages
+        self._x = tuple(row[: 2 * n] for row in stages)
+        self._k = tuple(row[n:] for row in stages)
+        self._qva = tuple((row[:n], row[n : 2 * n], row[2 * n :]) for row in stages)
+        self._work = np.zeros(2 * n)
+        #: The arithmetic between the ABA calls: ``"numba"`` (:mod:`elbowsat.plants.rk4_kernel`) or ``"numpy"``,
+        #: chosen as the controller's kernel is (``kernel`` argument, else ``$ELBOWSAT_KERNEL``); the same results.
+        self.kernel = resolve_kernel(kernel)
+        self._compiled: Any = None
+        if self.kernel == "numba":
+            from elbowsat.plants import rk4_kernel  # imports numba
+
+            self._compiled = rk4_kernel
+            self._writable = tuple(np.array(x) for x in (self._lower, self.torque_limit, self.input_scaling))
 
     def friction_rate(self, q: NDArray[np.float64]) -> float:
         """λ_max((D(q) + diag(J_a))⁻¹ B) in 1/s, B = diag(b + f_c / v_s): friction's fastest rate."""
@@ -78,8 +98,12 @@ class PinocchioPlant(Plant):
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         substeps = self.substeps_for(q, dt)
         h = dt / substeps
+        if not self._vector_space:
+            rk4 = self._rk4
+        else:
+            rk4 = self._rk4_compiled if self._compiled is not None else self._rk4_vector
         for _ in range(substeps):
-            q, v = self._rk4(q, v, tau, h)
+            q, v = rk4(q, v, tau, h)
         return q, v
 
     def _rk4(
@@ -104,3 +128,83 @@ class PinocchioPlant(Plant):
         a4 = accel(h * v3, v4)
         dq = (h / 6.0) * (v + 2 * v2 + 2 * v3 + v4)
         return np.asarray(pin.integrate(model, q, dq)), v + (h / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4)
+
+    def _rk4_vector(
+        self, q: NDArray[np.float64], v: NDArray[np.float64], tau: NDArray[np.float64], h: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`_rk4` when nq = nv (q ⊕ dq = q + dq): the same arithmetic, in place, on (q, v) stacked.
+
+        With x = (q, v) and k_i = (v_i, a_i), the stages are x_{i+1} = x + c_i h k_i and the step
+        x + (h/6)(k_1 + 2 k_2 + 2 k_3 + k_4): the operations of :meth:`_rk4`, element by element
+        and in the same order, so the result is the same to the last bit, with half the array
+        operations and no temporaries but the result.
+        """
+        model, data = self._dynamics, self._dyn_data
+        x, k, qva, work = self._x, self._k, self._qva, self._work
+        half = 0.5 * h
+        n = v.size
+        x0 = x[0]
+        x0[:n] = q
+        x0[n:] = v
+        for i, c in enumerate((half, half, h, 0.0)):
+            q_i, v_i, a_i = qva[i]
+            torque = tau - self._friction_torque(v_i) if self._friction else tau
+            a_i[:] = pin.aba(model, data, q_i, v_i, torque)
+            if c:  # the next stage: x + c k_i
+                np.multiply(k[i], c, out=work)
+                np.add(x0, work, out=x[i + 1])
+        out = np.multiply(k[1], 2.0)
+        np.add(k[0], out, out=out)
+        np.multiply(k[2], 2.0, out=work)
+        np.add(out, work, out=out)
+        np.add(out, k[3], out=out)
+        np.multiply(out, h / 6.0, out=out)
+        np.add(x0, out, out=out)
+        return out[:n], out[n:]
+
+    def _actuators(
+        self, u_cmd: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], bool]:
+        """:meth:`Plant._actuators`, with the compiled kernel when there is one (the same results)."""
+        kernel = self._compiled
+        if kernel is None:
+            return super()._actuators(u_cmd)
+        n = self._rows.shape[1] // 3
+        lower, limit, scale = self._writable
+        u = np.empty(n)
+        try:
+            violated = kernel._clip(u_cmd, lower, limit, u)
+        except TypeError:  # not a writable contiguous float vector: numpy takes it as it is
+            return super()._actuators(u_cmd)
+        drawn = self.disturbance != 0
+        w = self.rng.uniform(-self.disturbance, self.disturbance, size=n) if drawn else np.empty(n)
+        tau = np.empty(n)
+        kernel._torque(u, scale, w, drawn, tau)
+        return u, w, tau, bool(violated)
+
+    def _rk4_compiled(
+        self, q: NDArray[np.float64], v: NDArray[np.float64], tau: NDArray[np.float64], h: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`_rk4_vector` with its arithmetic in :mod:`elbowsat.plants.rk4_kernel` (the same to the last bit)."""
+        kernel, rows = self._compiled, self._rows
+        try:
+            kernel._start(rows, q, v)
+        except TypeError:  # not writable contiguous float vectors
+            return self._rk4_vector(q, v, tau, h)
+        model, data, qva = self._dynamics, self._dyn_data, self._qva
+        friction = self._friction
+        half = 0.5 * h
+        for i, c in ((0, half), (1, half), (2, h)):
+            q_i, v_i, _ = qva[i]
+            torque = tau - self._friction_torque(v_i) if friction else tau
+            kernel._stage(rows, i, pin.aba(model, data, q_i, v_i, torque), c)
+        q_i, v_i, _ = qva[3]
+        torque = tau - self._friction_torque(v_i) if friction else tau
+        out = np.empty(rows.shape[1] // 3 * 2)
+        kernel._finish(rows, pin.aba(model, data, q_i, v_i, torque), h / 6.0, out)
+        n = v.size
+        return out[:n], out[n:]
+
+    def _friction_torque(self, v: NDArray[np.float64]) -> NDArray[np.float64]:
+        """τ_f(v) of this plant's joints (:func:`friction_torque`)."""
+        return friction_torque(v, self.viscous_friction, self.coulomb_friction, self.coulomb_width)

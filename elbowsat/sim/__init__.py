@@ -1,4 +1,4 @@
-"""The simulator: the sampled closed loop (:mod:`~elbowsat.sim.simulation`) and the record of a run (:mod:`~elbowsat.sim.result`)."""
+"""The simulator: the closed loop (:mod:`~elbowsat.sim.simulation`) and its record (:mod:`~elbowsat.sim.result`)."""
 
 from elbowsat.sim.result import (
     DEFAULT_SETTLE_TOLERANCE,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import time
 import warnings
@@ -16,9 +17,9 @@ from elbowsat.controllers.base import Controller
 from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.exceptions import NonFiniteError, OptionError, ResourceError
 from elbowsat.plants.base import Plant
-from elbowsat.plants.sensor import DelayLine
+from elbowsat.plants.sensor import DelayLine, Sensor
 from elbowsat.sim.result import SimulationResult
-from elbowsat.trajectories.base import Trajectory
+from elbowsat.trajectories.base import Reference, Trajectory
 
 __all__ = ["RUNAWAY_VELOCITY", "available_memory", "check_memory", "log_bytes", "simulate"]
 
@@ -92,6 +93,43 @@ def check_memory(need: int, samples: int, log_every: int) -> None:
             UserWarning,
             stacklevel=3,
         )
+
+
+#: Samples of the reference computed together, ahead of the loop (:meth:`Trajectory.sample`).
+_CHUNK = 1024
+#: Below this ‖q̇‖², no velocity exceeds :data:`RUNAWAY_VELOCITY` (the loop's cheap test).
+_RUNAWAY_SQUARED = RUNAWAY_VELOCITY**2
+
+
+def _sample(trajectory: Trajectory, start: int, stop: int, dt: float, buf: dict[str, Any] | None) -> Reference:
+    """The reference at samples ``start`` to ``stop`` − 1 (times k dt), into the log's rows when ``buf`` is given."""
+    times = np.arange(start, stop, dtype=np.int64).astype(np.float64) * dt  # k * dt, as the loop computes it
+    refs = trajectory.sample(times)
+    if buf is None:
+        return refs
+    buf["t"][start:stop] = times
+    for name, rows in zip(("q_d", "v_d", "a_d"), refs, strict=True):
+        buf[name][start:stop] = rows
+    return Reference(buf["q_d"][start:stop], buf["v_d"][start:stop], buf["a_d"][start:stop])
+
+
+def _derived_rows(buf: dict[str, Any], rows: int, controller: Controller, Lambda: Any, copy_state: bool) -> None:
+    """Fill the series that follow from the others, row by row, for the first ``rows`` rows.
+
+    p = q ⊖ q_d of (4) (by the controller's own :meth:`~Controller.tracking_error`, all rows at
+    once when that is q − q_d) and r = ṗ + Λp of (5) on the true state; with ``copy_state`` (the
+    ideal sensor) the measured state is the true one.
+    """
+    q, v, q_d, v_d, a_d = (buf[name][:rows] for name in ("q", "v", "q_d", "v_d", "a_d"))
+    p = buf["p"][:rows]
+    if controller._same_space and type(controller).tracking_error is Controller.tracking_error:
+        np.subtract(q, q_d, out=p)  # q − q_d, row by row as tracking_error computes it
+    else:
+        for k in range(rows):
+            p[k] = controller.tracking_error(q[k], q_d[k])
+    buf["r"][:rows] = sliding_errors(p, v - v_d, v_d, a_d, Lambda).r  # (5)
+    if copy_state:
+        buf["q_meas"][:rows], buf["v_meas"][:rows] = q, v
 
 
 def simulate(
@@ -189,6 +227,10 @@ def simulate(
         "zeta_hat",
     )
     buf = {name: np.empty(shapes.get(name, (rows, nv))) for name in (*names, "Phi", "w")}
+    t_log, q_log, v_log, qm_log, vm_log = (buf[name] for name in ("t", "q", "v", "q_meas", "v_meas"))
+    qd_log, vd_log, ad_log, u_log, w_log = (buf[name] for name in ("q_d", "v_d", "a_d", "u", "w"))
+    vc_log, delta_log, eta_log, th_log = (buf[name] for name in ("v_cmd", "delta", "eta", "theta_hat"))
+    zeta_log, phi_log = buf["zeta_hat"], buf["Phi"]
     limit = plant.torque_limit * (1.0 - 1e-9)  # |u_i| at its bound, as in SimulationResult.metrics
     saturated = np.zeros(nv, dtype=np.int64)
     saturated_any = 0
@@ -196,10 +238,17 @@ def simulate(
     diverged, reason, t_stop = False, None, None
     interrupted = False
     every = max(total // 100, 1)
+    # Work done once instead of every sample (the results are the same to the last bit):
+    dense = log_every == 1  # every sample is a row: t, the reference and the bound counts are filled in bulk
+    ideal = sensor.ideal and type(sensor).measure is Sensor.measure  # it returns (q, v) themselves
+    measure, update, plant_step, push = sensor.measure, controller.update, plant.step, delay_line.push
+    snapshot = "state_view" if type(controller).state is Controller.state else "state"  # no copies
     tic = time.perf_counter()
     done = 0  # samples completed: state advanced and row written
     j = 0  # rows committed; the row being written is buf[·][j]
     pending = False  # buf[·][j] holds a complete sample that is not committed yet
+    chunk_start = chunk_end = 0  # the reference is sampled in advance on [chunk_start, chunk_end)
+    refs = Reference(qd_log, vd_log, ad_log)
     with np.errstate(over="ignore", invalid="ignore"):  # a diverging law overflows before it is caught
         try:
             for k in range(total):
@@ -207,29 +256,32 @@ def simulate(
                     interrupted = True
                     break
                 t = k * dt
-                ref = trajectory(t)
-                q_meas, v_meas = sensor.measure(q, v)
+                if k == chunk_end:
+                    chunk_start, chunk_end = k, min(k + _CHUNK, total)
+                    refs = _sample(trajectory, chunk_start, chunk_end, dt, buf if dense else None)
+                i = k - chunk_start
+                q_d, v_d, a_d = refs.q[i], refs.v[i], refs.a[i]
+                q_meas, v_meas = (q, v) if ideal else measure(q, v)
                 try:
-                    u = controller.update(q_meas, v_meas, ref.q, ref.v, ref.a)
+                    u = update(q_meas, v_meas, q_d, v_d, a_d)
                 except NonFiniteError as exc:
                     diverged, reason, t_stop = True, str(exc), t
                     break
-                state = controller.state
-                p = controller.tracking_error(q, ref.q)
-                step = plant.step(q, v, delay_line.push(u), dt)
+                state = getattr(controller, snapshot)
+                step = plant_step(q, v, push(u), dt)
                 pending = False
-                buf["t"][j] = t
-                buf["q"][j], buf["v"][j] = q, v
-                buf["q_meas"][j], buf["v_meas"][j] = q_meas, v_meas
-                buf["q_d"][j], buf["v_d"][j], buf["a_d"][j] = ref.q, ref.v, ref.a
-                buf["p"][j] = p
-                buf["r"][j] = sliding_errors(p, v - ref.v, ref.v, ref.a, Lambda).r  # (5)
-                buf["u"][j], buf["v_cmd"][j], buf["delta"][j] = step.u, state.v, state.delta
-                buf["eta"][j], buf["theta_hat"][j] = state.eta, state.theta_hat
-                buf["zeta_hat"][j], buf["Phi"][j], buf["w"][j] = state.zeta_hat, state.Phi, step.w
-                at_bound = np.abs(step.u) >= limit
-                saturated += at_bound
-                saturated_any += bool(at_bound.any())
+                if not dense:
+                    t_log[j], qd_log[j], vd_log[j], ad_log[j] = t, q_d, v_d, a_d
+                if not ideal:
+                    qm_log[j], vm_log[j] = q_meas, v_meas
+                q_log[j], v_log[j] = q, v
+                u_log[j], vc_log[j], delta_log[j] = step.u, state.v, state.delta
+                eta_log[j], th_log[j] = state.eta, state.theta_hat
+                zeta_log[j], phi_log[j], w_log[j] = state.zeta_hat, state.Phi, step.w
+                if not dense:
+                    at_bound = np.abs(step.u) >= limit
+                    saturated += at_bound
+                    saturated_any += bool(at_bound.any())
                 violations += step.violated
                 q, v = step.q, step.v
                 done = k + 1
@@ -237,18 +289,24 @@ def simulate(
                     j += 1
                 else:
                     pending = True
-                if not (np.isfinite(q).all() and np.isfinite(v).all()):
-                    diverged, reason, t_stop = True, "the plant's state is not finite", t + dt
-                    break
-                if np.abs(v).max() > RUNAWAY_VELOCITY:
-                    diverged, reason, t_stop = True, f"runaway velocity above {RUNAWAY_VELOCITY:g} rad/s", t + dt
-                    break
+                if not (v.dot(v) < _RUNAWAY_SQUARED and math.isfinite(q.dot(q))):  # cheap; the exact tests follow
+                    if not (np.isfinite(q).all() and np.isfinite(v).all()):
+                        diverged, reason, t_stop = True, "the plant's state is not finite", t + dt
+                        break
+                    if np.abs(v).max() > RUNAWAY_VELOCITY:
+                        diverged, reason, t_stop = True, f"runaway velocity above {RUNAWAY_VELOCITY:g} rad/s", t + dt
+                        break
                 if progress is not None and (k + 1) % every == 0:
                     progress(k + 1, total)
         except KeyboardInterrupt:
             interrupted = True
-    if pending:
-        j += 1
+        if pending:
+            j += 1
+        _derived_rows(buf, j, controller, Lambda, copy_state=ideal)
+        if dense:
+            at_bound = np.abs(u_log[:j]) >= limit
+            saturated = at_bound.sum(axis=0)
+            saturated_any = int(at_bound.any(axis=1).sum())
     wall = time.perf_counter() - tic
     series = {name: array[:j] for name, array in buf.items()}
     for array in series.values():

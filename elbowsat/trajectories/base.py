@@ -34,3 +34,18 @@ class Trajectory(ABC):
     @abstractmethod
     def __call__(self, t: float) -> Reference:
         """The reference at time ``t`` in s."""
+
+    def sample(self, times: NDArray[np.float64]) -> Reference:
+        """The references at every time of ``times`` at once, stacked by row (the simulator's grid).
+
+        Row k is ``self(times[k])`` bit for bit. This default calls :meth:`__call__` at each time;
+        a subclass may compute the rows together, as long as they stay the same.
+
+        Args:
+            times: Times in s, shape (n,), n ≥ 1.
+
+        Returns:
+            q_d of shape (n, nq), q̇_d and q̈_d of shape (n, nv), as a :class:`Reference` of arrays.
+        """
+        rows = [self(float(t)) for t in np.asarray(times, dtype=float)]
+        return Reference(*(np.array([getattr(row, name) for row in rows], dtype=float) for name in Reference._fields))

@@ -55,6 +55,36 @@ class PointToPoint(Trajectory):
         )
         return Reference(q, (ds / self.td) * self.delta, (dds / self.td**2) * self.delta)
 
+    def sample(self, times: NDArray[np.float64]) -> Reference:
+        """The references at every time of ``times``, stacked by row; row k is ``self(times[k])`` bit for bit.
+
+        s(τ) and its derivatives are evaluated by :meth:`scaling` on each τ < 1 (in Python floats,
+        exactly as :meth:`__call__` does: numpy's vectorised powers round differently from
+        ``float.__pow__`` in the last bit), once for the rest, where τ = 1; the rows are then
+        formed by array arithmetic, ⊕ by ``pin.integrate`` row by row when nq ≠ nv.
+
+        Args:
+            times: Times in s, shape (n,).
+
+        Returns:
+            q_d (n, nq), q̇_d (n, nv) and q̈_d (n, nv).
+        """
+        t = np.asarray(times, dtype=float)
+        tau = np.minimum(np.maximum(t / self.td, 0.0), 1.0)
+        moving = tau < 1.0
+        scaled = np.empty((t.size, 3))
+        if moving.any():
+            scaled[moving] = [self.scaling(x) for x in tau[moving].tolist()]
+        scaled[~moving] = self.scaling(1.0)
+        scaled[t >= self.td, 1:] = 0.0
+        s, ds, dds = scaled[:, 0:1], scaled[:, 1:2], scaled[:, 2:3]
+        delta = self.delta
+        if self.model.nq == self.model.nv:
+            q = self.q0 + s * delta
+        else:
+            q = np.array([pin.integrate(self.model, self.q0, step) for step in s * delta]).reshape(t.size, -1)
+        return Reference(q, (ds / self.td) * delta, (dds / self.td**2) * delta)
+
     def positions(self, times: NDArray[np.float64]) -> NDArray[np.float64]:
         """q_d at each time, shape (len(times), nq)."""
         return np.array([self(float(t)).q for t in times])
