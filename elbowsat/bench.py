@@ -13,7 +13,9 @@ short recorded run, it measures
 - the cost of one full-path sample broken down (compiled kernel only) into the Pinocchio calls, the
   loop solve, the implicit step and the rest (Python, the maps of (16), Y of (8), dispatch);
 - two parts timed alone: the Slotine–Li Y of (8) and the model reference (16);
-- the simulator's real-time factor (simulated seconds per wall second).
+- the simulator's real-time factor (simulated seconds per wall second), and its step timed sample
+  by sample as the loop runs, broken down into the controller's update(), the plant's period and
+  the loop's own work (:mod:`elbowsat.bench_sim`).
 
 Each call is timed alone (``perf_counter_ns``, less the clock's own cost); a sample's time is the
 median over ``repeats`` passes, taken in turn with the regressor's pass so that a change of machine
@@ -50,6 +52,7 @@ __all__ = ["DEFAULT_ROBOTS", "TARGETS", "BenchmarkRecord", "environment", "forma
 DEFAULT_ROBOTS = ("planar_elbow", "ur5", "panda")
 #: Targets on Panda (ratio to one regressor call): (scenario, regime) → bound.
 TARGETS = {("default", "update"): 3.0, ("binding", "binding"): 6.0, ("binding", "recovery"): 6.0}
+TARGETS.update({("default", "sim_step"): 12.0, ("binding", "sim_step"): 12.0})
 #: Robot on which :data:`TARGETS` are reported.
 TARGET_ROBOT = "panda"
 #: Kept for callers of the first benchmark: the former single target on update().
@@ -83,7 +86,12 @@ class BenchmarkRecord(NamedTuple):
         implicit_step_us: The implicit step of (16), (27) and (28), compiled kernel only.
         rest_us: The rest of update(): Python, checks, Y of (8) from the two calls, the maps of (16).
         breakdown_path: ``"full"`` (the full-path samples) or ``"shortcut"``: the path broken down.
-        sim_step_us: One step of the simulator (controller, plant, log), ``dt / sim_real_time_factor``.
+        sim_step_us: One step of the simulator (controller, plant, loop), the median over the steps of
+            ``sim_runs`` runs of ``sim_seconds``, each timed as the loop runs (:mod:`elbowsat.bench_sim`).
+        sim_step_mean_us: The mean of those steps (``dt / sim_real_time_factor`` up to the timing's own cost).
+        sim_update_us: Mean of the controller's update() inside the simulator.
+        sim_plant_us: Mean of the plant's period (``plant.step``: actuators and RK4).
+        sim_loop_us: The loop's own work, ``sim_step_mean_us − sim_update_us − sim_plant_us``.
     """
 
     robot: str
@@ -110,6 +118,10 @@ class BenchmarkRecord(NamedTuple):
     rest_us: float = math.nan
     breakdown_path: str = "shortcut"
     sim_step_us: float = math.nan
+    sim_step_mean_us: float = math.nan
+    sim_update_us: float = math.nan
+    sim_plant_us: float = math.nan
+    sim_loop_us: float = math.nan
 
     def ratio(self, regime: str) -> float:
         """``<regime>_us / regressor_us``; ``regime`` is update, shortcut, binding, recovery or sim_step."""
@@ -197,6 +209,7 @@ def _bench_robot(
     kernel: str | None,
 ) -> BenchmarkRecord:
     """All the figures of one robot on one scenario."""
+    from elbowsat.bench_sim import time_steps
     from elbowsat.bench_timing import Timing, clock_overhead_ns, kernel_breakdown, per_call_ns, replay_paths
 
     kind = "binding" if binding else "default"
@@ -265,6 +278,8 @@ def _bench_robot(
     say(f"{name}: simulating {sim_runs} × {sim_seconds:g} s for the real-time factor")
     with _kernel_variable(controller.kernel):
         rtf = _real_time_factor(name, sim_seconds, sim_runs, binding)
+        say(f"{name}: timing the simulator's steps ({sim_runs} × {sim_seconds:g} s, twice)")
+        steps = time_steps(_scenario(name, sim_seconds, binding), sim_runs, overhead)
     return BenchmarkRecord(
         robot=str(name),
         nv=int(setup.robot.nv),
@@ -285,7 +300,11 @@ def _bench_robot(
         binding_us=regimes["binding"],
         recovery_us=regimes["recovery"],
         breakdown_path=path,
-        sim_step_us=1e6 * scenario.dt / rtf,
+        sim_step_us=steps.step_median,
+        sim_step_mean_us=steps.step_mean,
+        sim_update_us=steps.update_mean,
+        sim_plant_us=steps.plant_mean,
+        sim_loop_us=steps.loop_mean,
         **{key: float(value) for key, value in parts.items()},
     )
 
@@ -365,12 +384,37 @@ def format_table(records: Sequence[BenchmarkRecord]) -> str:
     rows2 = [(r.robot, r.scenario, r.breakdown_path, *(_fmt(getattr(r, key)) for key in parts)) for r in records]
     lines += ["One sample broken down, in µs (the full-path samples where there are some; compiled kernel only):"]
     lines += _table(header2, rows2)
+    sim = ("sim_step_us", "sim_step_mean_us", "sim_update_us", "sim_plant_us", "sim_loop_us")
+    header3: tuple[str, ...] = (
+        "robot",
+        "scenario",
+        "step median µs",
+        "step mean µs",
+        "update µs",
+        "plant µs",
+        "loop µs",
+    )
+    header3 += ("median", "mean", "RTF")
+    rows3 = [
+        (
+            r.robot,
+            r.scenario,
+            *(_fmt(getattr(r, key)) for key in sim),
+            _fmt(r.ratio("sim_step"), 1, "×"),
+            _fmt(r.sim_step_mean_us / r.regressor_us, 1, "×"),
+            _fmt(r.sim_real_time_factor, 1),
+        )
+        for r in records
+    ]
+    lines += ["", "The simulator step, in µs (update, plant and loop: means over the steps; ratios to the regressor):"]
+    lines += _table(header3, rows3)
     lines += [
         "Medians per call. regressor: pinocchio.computeJointTorqueRegressor; update: the controller's update(),",
         "as a ratio to it over all samples, on the shortcut, where a bound binds, and after the first binding",
         "where none binds (recovery); full path %: samples that solve (16) and the loop; Y: the Slotine–Li",
         "regressor (8); (16): the model reference alone; sim RTF: simulated s per wall s of the scenario;",
-        "sim step: one simulator step (controller, plant, log) as a ratio to the regressor call.",
+        "sim step: one simulator step (controller, plant, loop), the median of the steps as a ratio to the",
+        "regressor call; plant: plant.step (actuators and RK4); loop: the step's mean less update and plant.",
     ]
     for r in records:
         for (scenario, regime), bound in TARGETS.items():

@@ -421,3 +421,15 @@ def test_describe_records_the_settings(elbow):
 
 def test_registered_under_its_scenario_name():
     assert elbowsat.CONTROLLERS["proposed"] is elbowsat.AdaptiveSaturatedController
+
+
+def test_state_view_is_the_state_without_copies(elbow):
+    """The simulator logs ``state_view`` (no copies); it holds the values ``state`` copies."""
+    controller = elbowsat.AdaptiveSaturatedController(elbow)
+    q, v = np.array([0.1, -0.2]), np.array([0.3, 0.0])
+    controller.update(q, v, np.zeros(2), np.zeros(2), np.zeros(2))
+    view, copy = controller.state_view, controller.state
+    for a, b in zip(view, copy, strict=True):
+        assert np.array_equal(a, b)
+    assert not np.shares_memory(view.theta_hat, copy.theta_hat)
+    assert controller.state_view.theta_hat is view.theta_hat  # the same arrays, read twice

@@ -132,3 +132,38 @@ def test_registry_kinds():
 
     assert TRAJECTORIES["cubic"] is elbowsat.Cubic
     assert TRAJECTORIES["quintic"] is elbowsat.Quintic
+
+
+class _Circle(elbowsat.Trajectory):
+    """A trajectory of its own (not point-to-point): the base class's sample() must call it at each time."""
+
+    def __call__(self, t):
+        return elbowsat.Reference(np.array([np.sin(t), np.cos(t)]), np.array([np.cos(t), -np.sin(t)]), -np.ones(2) * t)
+
+
+def _kinds(model, q0, qf):
+    return [elbowsat.Cubic(model, q0, qf, 0.37), elbowsat.Quintic(model, q0, qf, 0.37)]
+
+
+@pytest.mark.parametrize("space", ["revolute", "continuous"])
+def test_sample_is_the_per_call_reference_bit_for_bit(elbow, continuous_elbow_urdf, space):
+    """The simulator samples the reference in advance: each row must be trajectory(t) exactly, nq ≠ nv included."""
+    if space == "revolute":
+        model, q0, qf = elbow.model, np.array([-0.3, 0.5]), np.array([1.2, -0.7])
+    else:
+        model = elbowsat.load_robot(continuous_elbow_urdf, torque_limit=[13.0, 4.0]).model
+        q0 = pin.neutral(model)
+        qf = pin.integrate(model, q0, np.array([1.0, 2.5]))
+    times = np.arange(0, 600) * 1e-3  # k dt, as the simulator's grid: before, at and after t_d = 0.37 s
+    for trajectory in (*_kinds(model, q0, qf), _Circle()):
+        rows = trajectory.sample(times)
+        assert rows.q.shape == (times.size, model.nq if not isinstance(trajectory, _Circle) else 2)
+        for k, t in enumerate(times.tolist()):
+            one = trajectory(t)
+            for got, want in zip(rows, one, strict=True):
+                assert np.array_equal(got[k], want), (type(trajectory).__name__, t)
+
+
+def test_sample_of_times_after_the_motion_only(cubic):
+    rows = cubic.sample(np.array([1.5, 2.0]))
+    assert np.array_equal(rows.q, np.array([QF, QF])) and not rows.v.any() and not rows.a.any()

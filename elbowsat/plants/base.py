@@ -14,7 +14,9 @@ input scaling Ψ and the disturbance draw — happens here, identically for ever
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import ClassVar, NamedTuple
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -29,6 +31,8 @@ __all__ = ["DEFAULT_COULOMB_WIDTH", "Plant", "PlantStep"]
 
 #: Velocity scale v_s of the smooth Coulomb model tanh(q̇ / v_s), in rad/s (or m/s).
 DEFAULT_COULOMB_WIDTH = 0.02
+#: Periods whose disturbance :meth:`Plant.drawing_ahead` draws at once.
+DRAW_BLOCK = 1024
 
 
 class PlantStep(NamedTuple):
@@ -131,6 +135,9 @@ class Plant(ABC):
         self.model = with_payload(robot.model, tip, self.payload) if self.payload else robot.model
         self.data = self.model.createData()
         self.sensor = sensor if sensor is not None else Sensor(robot.model)
+        self._block: NDArray[np.float64] | None = None  # disturbances drawn ahead (drawing_ahead)
+        self._block_next = 0
+        self._block_state: Mapping[str, Any] | None = None
 
     @property
     def has_friction(self) -> bool:
@@ -164,8 +171,43 @@ class Plant(ABC):
         # |u_cmd_i| > ū_i only where the clipping changed u_cmd: the bytes compare first (cheap), the
         # definition where they differ (NaN, another dtype or a clipped joint)
         violated = u.tobytes() != np.asarray(u_cmd).tobytes() and bool((np.abs(u_cmd) > limit).any())
-        w = self.rng.uniform(-self.disturbance, self.disturbance, size=u.size) if self.disturbance else 0.0 * u
+        w = self._draw(u.size) if self.disturbance else 0.0 * u
         return u, w, self.input_scaling * u + w, violated
+
+    def _draw(self, n: int) -> NDArray[np.float64]:
+        """The disturbance of this period, uniform in [−w̄, w̄]^n: one draw, or the next row drawn ahead."""
+        block = self._block
+        if block is None:
+            return self.rng.uniform(-self.disturbance, self.disturbance, size=n)
+        i = self._block_next
+        if i == block.shape[0]:
+            self._block_state = self.rng.bit_generator.state
+            block = self._block = self.rng.uniform(-self.disturbance, self.disturbance, size=(DRAW_BLOCK, n))
+            i = 0
+        self._block_next = i + 1
+        return block[i]
+
+    @contextmanager
+    def drawing_ahead(self) -> Iterator[None]:
+        """Inside the block, the disturbance of :data:`DRAW_BLOCK` periods is drawn at once (the simulator's loop).
+
+        The values and their order are those of one draw per period: numpy's generator fills a
+        block with the values it would give one draw after another. At exit the generator is put
+        back where one draw per period would have left it, so later draws are unchanged too. Nothing
+        changes without a disturbance, or when the sensor draws from the same generator.
+        """
+        if not self.disturbance or self.sensor.rng is self.rng or self._block is not None:
+            yield
+            return
+        self._block, self._block_next, self._block_state = np.empty((0, self.robot.nv)), 0, None
+        try:
+            yield
+        finally:
+            if self._block_state is not None:  # back to the start of the last block, then its rows used
+                self.rng.bit_generator.state = self._block_state
+                if self._block_next:
+                    self.rng.uniform(-self.disturbance, self.disturbance, size=(self._block_next, self.robot.nv))
+            self._block, self._block_state = None, None
 
     @abstractmethod
     def _advance(

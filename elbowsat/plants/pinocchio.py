@@ -58,7 +58,7 @@ class PinocchioPlant(Plant):
         self._dyn_data = self._dynamics.createData()
         self._friction = self.has_friction
         self._slope = np.sqrt(self.viscous_friction + self.coulomb_friction / self.coulomb_width)
-        n = self.model.nv
+        n = self._n = self.model.nv
         self._vector_space = self.model.nq == n  # then q ⊕ dq is q + dq (revolute and prismatic joints)
         # RK4's work rows (see _rk4_vector): row i holds (q_i, v_i, a_i), so that x_i = (q_i, v_i) and
         # k_i = (v_i, a_i) are both contiguous windows of it
@@ -142,7 +142,7 @@ class PinocchioPlant(Plant):
         model, data = self._dynamics, self._dyn_data
         x, k, qva, work = self._x, self._k, self._qva, self._work
         half = 0.5 * h
-        n = v.size
+        n = self._n
         x0 = x[0]
         x0[:n] = q
         x0[n:] = v
@@ -169,7 +169,7 @@ class PinocchioPlant(Plant):
         kernel = self._compiled
         if kernel is None:
             return super()._actuators(u_cmd)
-        n = self._rows.shape[1] // 3
+        n = self._n
         lower, limit, scale = self._writable
         u = np.empty(n)
         try:
@@ -177,7 +177,7 @@ class PinocchioPlant(Plant):
         except TypeError:  # not a writable contiguous float vector: numpy takes it as it is
             return super()._actuators(u_cmd)
         drawn = self.disturbance != 0
-        w = self.rng.uniform(-self.disturbance, self.disturbance, size=n) if drawn else np.empty(n)
+        w = self._draw(n) if drawn else np.empty(n)
         tau = np.empty(n)
         kernel._torque(u, scale, w, drawn, tau)
         return u, w, tau, bool(violated)
@@ -200,9 +200,9 @@ class PinocchioPlant(Plant):
             kernel._stage(rows, i, pin.aba(model, data, q_i, v_i, torque), c)
         q_i, v_i, _ = qva[3]
         torque = tau - self._friction_torque(v_i) if friction else tau
-        out = np.empty(rows.shape[1] // 3 * 2)
+        n = self._n
+        out = np.empty(2 * n)
         kernel._finish(rows, pin.aba(model, data, q_i, v_i, torque), h / 6.0, out)
-        n = v.size
         return out[:n], out[n:]
 
     def _friction_torque(self, v: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -249,7 +249,7 @@ def simulate(
     pending = False  # buf[·][j] holds a complete sample that is not committed yet
     chunk_start = chunk_end = 0  # the reference is sampled in advance on [chunk_start, chunk_end)
     refs = Reference(qd_log, vd_log, ad_log)
-    with np.errstate(over="ignore", invalid="ignore"):  # a diverging law overflows before it is caught
+    with np.errstate(over="ignore", invalid="ignore"), plant.drawing_ahead():  # a diverging law overflows early
         try:
             for k in range(total):
                 if stop is not None and stop():
