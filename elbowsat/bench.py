@@ -89,9 +89,12 @@ class BenchmarkRecord(NamedTuple):
         sim_step_us: One step of the simulator (controller, plant, loop), the median over the steps of
             ``sim_runs`` runs of ``sim_seconds``, each timed as the loop runs (:mod:`elbowsat.bench_sim`).
         sim_step_mean_us: The mean of those steps (``dt / sim_real_time_factor`` up to the timing's own cost).
-        sim_update_us: Mean of the controller's update() inside the simulator.
-        sim_plant_us: Mean of the plant's period (``plant.step``: actuators and RK4).
-        sim_loop_us: The loop's own work, ``sim_step_mean_us − sim_update_us − sim_plant_us``.
+        sim_update_us: Median of the controller's update() inside the simulator.
+        sim_plant_us: Median of the plant's period (``plant.step``: actuators and RK4).
+        sim_loop_us: Median of the loop's own work (a step less its update() and plant.step).
+        sim_step_ratio: The step's median over a regressor call timed alongside each run (the median
+            over the runs): the figure of the ≤ 12× target, steadier than ``sim_step_us / regressor_us``
+            on a loaded machine.
     """
 
     robot: str
@@ -122,9 +125,15 @@ class BenchmarkRecord(NamedTuple):
     sim_update_us: float = math.nan
     sim_plant_us: float = math.nan
     sim_loop_us: float = math.nan
+    sim_step_ratio: float = math.nan
 
     def ratio(self, regime: str) -> float:
-        """``<regime>_us / regressor_us``; ``regime`` is update, shortcut, binding, recovery or sim_step."""
+        """``<regime>_us / regressor_us``; ``regime`` is update, shortcut, binding, recovery or sim_step.
+
+        For ``sim_step`` it is :attr:`sim_step_ratio`, where measured (each run against its own regressor pass).
+        """
+        if regime == "sim_step" and math.isfinite(self.sim_step_ratio):
+            return self.sim_step_ratio
         return float(getattr(self, f"{regime}_us")) / self.regressor_us
 
 
@@ -279,7 +288,8 @@ def _bench_robot(
     with _kernel_variable(controller.kernel):
         rtf = _real_time_factor(name, sim_seconds, sim_runs, binding)
         say(f"{name}: timing the simulator's steps ({sim_runs} × {sim_seconds:g} s, twice)")
-        steps = time_steps(_scenario(name, sim_seconds, binding), sim_runs, overhead)
+        regressor_pass = functools.partial(per_call_ns, regressor_calls, overhead)
+        steps = time_steps(_scenario(name, sim_seconds, binding), sim_runs, overhead, regressor_pass)
     return BenchmarkRecord(
         robot=str(name),
         nv=int(setup.robot.nv),
@@ -302,9 +312,10 @@ def _bench_robot(
         breakdown_path=path,
         sim_step_us=steps.step_median,
         sim_step_mean_us=steps.step_mean,
-        sim_update_us=steps.update_mean,
-        sim_plant_us=steps.plant_mean,
-        sim_loop_us=steps.loop_mean,
+        sim_update_us=steps.update_median,
+        sim_plant_us=steps.plant_median,
+        sim_loop_us=steps.loop_median,
+        sim_step_ratio=steps.ratio,
         **{key: float(value) for key, value in parts.items()},
     )
 
@@ -401,12 +412,12 @@ def format_table(records: Sequence[BenchmarkRecord]) -> str:
             r.scenario,
             *(_fmt(getattr(r, key)) for key in sim),
             _fmt(r.ratio("sim_step"), 1, "×"),
-            _fmt(r.sim_step_mean_us / r.regressor_us, 1, "×"),
+            _fmt(r.sim_step_mean_us / r.sim_step_us * r.ratio("sim_step"), 1, "×"),  # against the same regressor call
             _fmt(r.sim_real_time_factor, 1),
         )
         for r in records
     ]
-    lines += ["", "The simulator step, in µs (update, plant and loop: means over the steps; ratios to the regressor):"]
+    lines += ["", "The simulator step, in µs (medians, but the mean step; ratios to the regressor):"]
     lines += _table(header3, rows3)
     lines += [
         "Medians per call. regressor: pinocchio.computeJointTorqueRegressor; update: the controller's update(),",
@@ -414,7 +425,8 @@ def format_table(records: Sequence[BenchmarkRecord]) -> str:
         "where none binds (recovery); full path %: samples that solve (16) and the loop; Y: the Slotine–Li",
         "regressor (8); (16): the model reference alone; sim RTF: simulated s per wall s of the scenario;",
         "sim step: one simulator step (controller, plant, loop), the median of the steps as a ratio to the",
-        "regressor call; plant: plant.step (actuators and RK4); loop: the step's mean less update and plant.",
+        "regressor call timed alongside each run; plant: plant.step (actuators and RK4); loop: the step less",
+        "its update() and plant.step.",
     ]
     for r in records:
         for (scenario, regime), bound in TARGETS.items():

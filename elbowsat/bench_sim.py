@@ -5,8 +5,10 @@ period (actuators and RK4) and the loop's own work (reference, snapshot, log, ch
 read between two consecutive calls of the loop's ``stop`` callback, which :func:`simulate` makes
 before every sample, so the real loop is timed as it runs, sample by sample. The breakdown comes
 from other runs of the same scenario in which ``controller.update`` and ``plant.step`` are wrapped
-by a clock: the loop's own work is each step less those two and less the wrappers' own cost
-(measured on a call that does nothing). Nothing here asserts a time.
+by a clock (one after each plain run, so that both see the same load): the loop's own work is each
+step less those two and less the wrappers' own cost (measured on a call that does nothing). Each
+run's median step is divided by the median of a pass of regressor calls timed just before it.
+Nothing here asserts a time.
 """
 
 from __future__ import annotations
@@ -28,21 +30,21 @@ class StepTiming(NamedTuple):
 
     Attributes:
         step_median: Median of the steps (the loop as it runs, ``stop`` to ``stop``).
-        step_mean: Mean of the steps.
-        update_mean: Mean of ``controller.update``.
-        plant_mean: Mean of ``plant.step`` (actuators and the engine's integration).
-        loop_mean: Mean of the loop's own work: each clocked step less its update() and plant.step.
-        update_median: Median of ``controller.update``.
-        plant_median: Median of ``plant.step``.
+        step_mean: Mean of the steps (preemptions and garbage collections included).
+        update_median: Median of ``controller.update`` inside the loop.
+        plant_median: Median of ``plant.step`` (actuators and the engine's integration).
+        loop_median: Median of the loop's own work: each clocked step less its update() and plant.step.
+        ratio: Median over the runs of (the run's median step / the regressor call timed just before it).
+        regressor_us: Median of those regressor calls.
     """
 
     step_median: float
     step_mean: float
-    update_mean: float
-    plant_mean: float
-    loop_mean: float
     update_median: float
     plant_median: float
+    loop_median: float
+    ratio: float
+    regressor_us: float
 
 
 def _clocked(call: Callable[..., Any], sink: list[int], clock: Callable[[], int]) -> Callable[..., Any]:
@@ -95,31 +97,37 @@ def _stepping(scenario: Scenario, clock: Callable[[], int], parts: bool) -> tupl
     return tuple(np.asarray(x, dtype=float) for x in (marks, updates, plants))
 
 
-def time_steps(scenario: Scenario, runs: int, overhead_ns: float) -> StepTiming:
-    """Time the steps of ``runs`` runs of ``scenario``, then of ``runs`` runs with the parts clocked.
+def time_steps(scenario: Scenario, runs: int, overhead_ns: float, regressor: Callable[[], np.ndarray]) -> StepTiming:
+    """Time the steps of ``runs`` runs of ``scenario``, each followed by a run with the parts clocked.
 
     Args:
         scenario: The scenario (its own duration).
-        runs: Runs of each kind; the figures pool their steps.
+        runs: Runs of each kind; the times pool their steps.
         overhead_ns: The clock's own cost (:func:`~elbowsat.bench_timing.clock_overhead_ns`), taken off each time.
+        regressor: Times a pass of regressor calls (ns per call); run before each run, so that the
+            ratio of each run's median step to the regressor's median is taken under the same load.
     """
     clock = time.perf_counter_ns
-    steps = [np.diff(_stepping(scenario, clock, False)[0]) - overhead_ns for _ in range(runs)]
     wrapper = _wrapper_cost_ns(clock)
-    updates, plants, loops = [], [], []
+    steps, updates, plants, loops, ratios, regressors = [], [], [], [], [], []
     for _ in range(runs):
+        call = float(np.median(regressor()))
+        step = np.diff(_stepping(scenario, clock, False)[0]) - overhead_ns
+        steps.append(step)
+        ratios.append(float(np.median(step)) / call)
+        regressors.append(call)
         marks, update, plant = _stepping(scenario, clock, True)
         n = marks.size - 1  # steps bounded by two marks
         updates.append(update[:n] - overhead_ns)
         plants.append(plant[:n] - overhead_ns)
         loops.append(np.diff(marks) - overhead_ns - update[:n] - plant[:n] - 2 * wrapper)
-    step, update_us, plant_us, loop = (np.concatenate(x) / 1e3 for x in (steps, updates, plants, loops))
+    step_us, update_us, plant_us, loop_us = (np.concatenate(x) / 1e3 for x in (steps, updates, plants, loops))
     return StepTiming(
-        step_median=float(np.median(step)),
-        step_mean=float(step.mean()),
-        update_mean=float(update_us.mean()),
-        plant_mean=float(plant_us.mean()),
-        loop_mean=float(loop.mean()),
+        step_median=float(np.median(step_us)),
+        step_mean=float(step_us.mean()),
         update_median=float(np.median(update_us)),
         plant_median=float(np.median(plant_us)),
+        loop_median=float(np.median(loop_us)),
+        ratio=float(np.median(ratios)),
+        regressor_us=float(np.median(regressors)) / 1e3,
     )
