@@ -166,12 +166,19 @@ class Plant(ABC):
             u (N·m), the disturbance w drawn for the period (N·m), τ (N·m), each of shape (nv,), and
             whether the command exceeded ū on some joint.
         """
+        return self._actuate(u_cmd, self._draw(self.robot.nv) if self.disturbance else None)
+
+    def _actuate(
+        self, u_cmd: NDArray[np.float64], w: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], bool]:
+        """:meth:`_actuators` given the period's disturbance (None: no disturbance, w = 0 u)."""
         limit = self.torque_limit
         u = np.minimum(np.maximum(u_cmd, self._lower), limit)  # np.clip's result, at a fifth of its cost
         # |u_cmd_i| > ū_i only where the clipping changed u_cmd: the bytes compare first (cheap), the
         # definition where they differ (NaN, another dtype or a clipped joint)
         violated = u.tobytes() != np.asarray(u_cmd).tobytes() and bool((np.abs(u_cmd) > limit).any())
-        w = self._draw(u.size) if self.disturbance else 0.0 * u
+        if w is None:
+            w = 0.0 * u
         return u, w, self.input_scaling * u + w, violated
 
     def _draw(self, n: int) -> NDArray[np.float64]:

@@ -77,6 +77,10 @@ class PinocchioPlant(Plant):
 
             self._compiled = rk4_kernel
             self._writable = tuple(np.array(x) for x in (self._lower, self.torque_limit, self.input_scaling))
+        if not self._vector_space:
+            self._rk4_period = self._rk4
+        else:
+            self._rk4_period = self._rk4_compiled if self._compiled is not None else self._rk4_vector
 
     def friction_rate(self, q: NDArray[np.float64]) -> float:
         """λ_max((D(q) + diag(J_a))⁻¹ B) in 1/s, B = diag(b + f_c / v_s): friction's fastest rate."""
@@ -96,12 +100,11 @@ class PinocchioPlant(Plant):
     def _advance(
         self, q: NDArray[np.float64], v: NDArray[np.float64], tau: NDArray[np.float64], dt: float
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        substeps = self.substeps_for(q, dt)
+        rk4 = self._rk4_period
+        substeps = self.substeps_for(q, dt) if self._friction else self.substeps
+        if substeps == 1:
+            return rk4(q, v, tau, dt)
         h = dt / substeps
-        if not self._vector_space:
-            rk4 = self._rk4
-        else:
-            rk4 = self._rk4_compiled if self._compiled is not None else self._rk4_vector
         for _ in range(substeps):
             q, v = rk4(q, v, tau, h)
         return q, v
@@ -170,16 +173,14 @@ class PinocchioPlant(Plant):
         if kernel is None:
             return super()._actuators(u_cmd)
         n = self._n
-        lower, limit, scale = self._writable
-        u = np.empty(n)
-        try:
-            violated = kernel._clip(u_cmd, lower, limit, u)
-        except TypeError:  # not a writable contiguous float vector: numpy takes it as it is
-            return super()._actuators(u_cmd)
         drawn = self.disturbance != 0
         w = self._draw(n) if drawn else np.empty(n)
-        tau = np.empty(n)
-        kernel._torque(u, scale, w, drawn, tau)
+        u, tau = np.empty(n), np.empty(n)
+        lower, limit, scale = self._writable
+        try:
+            violated = kernel._actuate(u_cmd, lower, limit, scale, w, drawn, u, tau)
+        except TypeError:  # not a writable contiguous float vector: numpy takes it as it is
+            return self._actuate(u_cmd, w if drawn else None)
         return u, w, tau, bool(violated)
 
     def _rk4_compiled(

@@ -20,9 +20,16 @@ from numba import njit
 __all__: list[str] = []
 
 
-@njit("boolean(float64[::1], float64[::1], float64[::1], float64[::1])", cache=True)
-def _clip(u_cmd, lower, limit, u):  # pragma: no cover
-    """The clipped torque min(max(u_cmd, −ū), ū) into ``u`` (NaN passes, as in numpy); whether some |u_cmd_i| > ū_i."""
+@njit(
+    "boolean(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], boolean, float64[::1], float64[::1])",
+    cache=True,
+)
+def _actuate(u_cmd, lower, limit, scale, w, drawn, u, tau):  # pragma: no cover
+    """The clipped torque u = min(max(u_cmd, −ū), ū) (NaN passes, as in numpy) and τ = Ψ u + w.
+
+    Without a draw (``drawn`` false) w = 0 u first, as the numpy path writes it. Returns whether
+    some |u_cmd_i| > ū_i.
+    """
     violated = False
     for i in range(u_cmd.shape[0]):
         x = u_cmd[i]
@@ -33,16 +40,10 @@ def _clip(u_cmd, lower, limit, u):  # pragma: no cover
         if x > limit[i]:
             x = limit[i]
         u[i] = x
-    return violated
-
-
-@njit("void(float64[::1], float64[::1], float64[::1], boolean, float64[::1])", cache=True)
-def _torque(u, scale, w, drawn, tau):  # pragma: no cover
-    """τ = Ψ u + w; without a draw (``drawn`` false) w = 0 u first, as the numpy path writes it."""
-    for i in range(u.shape[0]):
         if not drawn:
-            w[i] = 0.0 * u[i]
-        tau[i] = scale[i] * u[i] + w[i]
+            w[i] = 0.0 * x
+        tau[i] = scale[i] * x + w[i]
+    return violated
 
 
 @njit("void(float64[:, ::1], float64[::1], float64[::1])", cache=True)
