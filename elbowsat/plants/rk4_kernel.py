@@ -20,10 +20,10 @@ from numba import njit
 __all__: list[str] = []
 
 
-@njit(
-    "boolean(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], boolean, float64[::1], float64[::1])",
-    cache=True,
-)
+_VECTOR = "float64[::1]"
+
+
+@njit(f"boolean({_VECTOR}, {_VECTOR}, {_VECTOR}, {_VECTOR}, {_VECTOR}, boolean, {_VECTOR}, {_VECTOR})", cache=True)
 def _actuate(u_cmd, lower, limit, scale, w, drawn, u, tau):  # pragma: no cover
     """The clipped torque u = min(max(u_cmd, −ū), ū) (NaN passes, as in numpy) and τ = Ψ u + w.
 
