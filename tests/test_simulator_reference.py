@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import CONTINUOUS_ELBOW_URDF
 
 import elbowsat
 from elbowsat.plants.sensor import Sensor
@@ -28,28 +29,8 @@ FIXTURE = Path(__file__).parent / "data" / "simulator_reference.npz"
 EXAMPLES = Path(__file__).parent.parent / "examples"
 #: Counts of the run's metadata compared exactly.
 COUNTS = ("simulated_steps", "limit_violations", "saturated_samples", "saturated_any_samples", "diverged", "log_every")
-#: The cases: name → (scenario or builder, samples).
+#: The recorded runs (see run_case).
 CASES = ("panda_binding", "realistic_panda", "continuous_elbow", "elbow_literal_diverged")
-
-CONTINUOUS_ELBOW = """<?xml version="1.0"?>
-<robot name="continuous_elbow">
-  <link name="base"/>
-  <joint name="shoulder" type="continuous">
-    <parent link="base"/><child link="upper"/><axis xyz="0 -1 0"/>
-  </joint>
-  <link name="upper">
-    <inertial><origin xyz="0.5 0 0"/><mass value="1"/>
-      <inertia ixx="0.01" iyy="0.083" izz="0.083" ixy="0" ixz="0" iyz="0"/></inertial>
-  </link>
-  <joint name="elbow" type="continuous">
-    <parent link="upper"/><child link="fore"/><origin xyz="1 0 0"/><axis xyz="0 -1 0"/>
-  </joint>
-  <link name="fore">
-    <inertial><origin xyz="0.5 0 0"/><mass value="1"/>
-      <inertia ixx="0.01" iyy="0.083" izz="0.083" ixy="0" ixz="0" iyz="0"/></inertial>
-  </link>
-</robot>
-"""
 
 
 def _shortened(scenario: Scenario, samples: int) -> Scenario:
@@ -69,7 +50,7 @@ def run_case(name: str, folder: Path) -> elbowsat.SimulationResult:
         if name == "elbow_literal_diverged":
             return load_scenario("planar_elbow_binding", controller="literal").run()
         path = folder / "continuous_elbow.urdf"
-        path.write_text(CONTINUOUS_ELBOW)
+        path.write_text(CONTINUOUS_ELBOW_URDF)
         robot = elbowsat.load_robot(str(path), torque_limit=[13.0, 4.0])
         model = robot.model
         sensor = Sensor(

@@ -2,7 +2,8 @@
 
 - :class:`~elbowsat.plants.base.Plant`: the base class the simulator talks to (clipping to ±ū, Ψ,
   the disturbance w, and the unmodelled effects' settings);
-- :class:`~elbowsat.plants.pinocchio.PinocchioPlant`: RK4 with Pinocchio's ABA (``engine = "pinocchio"``);
+- :class:`~elbowsat.plants.pinocchio.PinocchioPlant`: RK4 with Pinocchio's ABA (``engine = "pinocchio"``),
+  its arithmetic compiled by :mod:`elbowsat.plants.rk4_kernel` when numba is there;
 - :class:`~elbowsat.plants.mujoco.MujocoPlant`: the same URDF in MuJoCo (``engine = "mujoco"``);
 - :class:`~elbowsat.plants.sensor.Sensor` and :class:`~elbowsat.plants.sensor.DelayLine`: what
   stands between the arm and the controller.
