@@ -40,6 +40,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from elbowsat.bench_sim import step_table, time_steps
 from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
 from elbowsat.controllers.kernels import KERNEL_VARIABLE
 from elbowsat.controllers.sliding import sliding_errors
@@ -218,7 +219,6 @@ def _bench_robot(
     kernel: str | None,
 ) -> BenchmarkRecord:
     """All the figures of one robot on one scenario."""
-    from elbowsat.bench_sim import time_steps
     from elbowsat.bench_timing import Timing, clock_overhead_ns, kernel_breakdown, per_call_ns, replay_paths
 
     kind = "binding" if binding else "default"
@@ -395,30 +395,8 @@ def format_table(records: Sequence[BenchmarkRecord]) -> str:
     rows2 = [(r.robot, r.scenario, r.breakdown_path, *(_fmt(getattr(r, key)) for key in parts)) for r in records]
     lines += ["One sample broken down, in µs (the full-path samples where there are some; compiled kernel only):"]
     lines += _table(header2, rows2)
-    sim = ("sim_step_us", "sim_step_mean_us", "sim_update_us", "sim_plant_us", "sim_loop_us")
-    header3: tuple[str, ...] = (
-        "robot",
-        "scenario",
-        "step median µs",
-        "step mean µs",
-        "update µs",
-        "plant µs",
-        "loop µs",
-    )
-    header3 += ("median", "mean", "RTF")
-    rows3 = [
-        (
-            r.robot,
-            r.scenario,
-            *(_fmt(getattr(r, key)) for key in sim),
-            _fmt(r.ratio("sim_step"), 1, "×"),
-            _fmt(r.sim_step_mean_us / r.sim_step_us * r.ratio("sim_step"), 1, "×"),  # against the same regressor call
-            _fmt(r.sim_real_time_factor, 1),
-        )
-        for r in records
-    ]
     lines += ["", "The simulator step, in µs (medians, but the mean step; ratios to the regressor):"]
-    lines += _table(header3, rows3)
+    lines += _table(*step_table(records, _fmt))
     lines += [
         "Medians per call. regressor: pinocchio.computeJointTorqueRegressor; update: the controller's update(),",
         "as a ratio to it over all samples, on the shortcut, where a bound binds, and after the first binding",

@@ -14,7 +14,7 @@ Nothing here asserts a time.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -22,7 +22,7 @@ import numpy as np
 from elbowsat.scenario import Scenario
 from elbowsat.simulation import simulate
 
-__all__ = ["StepTiming", "time_steps"]
+__all__ = ["StepTiming", "step_table", "time_steps"]
 
 
 class StepTiming(NamedTuple):
@@ -131,3 +131,21 @@ def time_steps(scenario: Scenario, runs: int, overhead_ns: float, regressor: Cal
         ratio=float(np.median(ratios)),
         regressor_us=float(np.median(regressors)) / 1e3,
     )
+
+
+def step_table(records: Sequence[Any], fmt: Callable[..., str]) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+    """Header and rows of the simulator step's table in :func:`elbowsat.bench.format_table`; ``fmt`` formats one."""
+    header = ("robot", "scenario", "step median µs", "step mean µs", "update µs", "plant µs", "loop µs")
+    keys = ("sim_step_us", "sim_step_mean_us", "sim_update_us", "sim_plant_us", "sim_loop_us")
+    rows = [
+        (
+            r.robot,
+            r.scenario,
+            *(fmt(getattr(r, key)) for key in keys),
+            fmt(r.ratio("sim_step"), 1, "×"),
+            fmt(r.sim_step_mean_us / r.sim_step_us * r.ratio("sim_step"), 1, "×"),  # against the same regressor call
+            fmt(r.sim_real_time_factor, 1),
+        )
+        for r in records
+    ]
+    return (*header, "median", "mean", "RTF"), rows
