@@ -39,10 +39,10 @@ from elbowsat.models.regressor import ElbowPaperRegressor, Regressor, SlotineLiR
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.plant import Plant
 from elbowsat.replay import replay  # imports meshcat only when called
-from elbowsat.result import SimulationResult, load_result
 from elbowsat.saturation import saturate
 from elbowsat.sim import Scenario, default_scenario, load_scenario
-from elbowsat.simulation import simulate
+from elbowsat.sim.result import SimulationResult, load_result
+from elbowsat.sim.simulation import simulate
 from elbowsat.trajectories import Cubic, Quintic, Reference, Trajectory
 
 __all__ = [

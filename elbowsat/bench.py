@@ -13,7 +13,9 @@ short recorded run, it measures
 - the cost of one full-path sample broken down (compiled kernel only) into the Pinocchio calls, the
   loop solve, the implicit step and the rest (Python, the maps of (16), Y of (8), dispatch);
 - two parts timed alone: the Slotine–Li Y of (8) and the model reference (16);
-- the simulator's real-time factor (simulated seconds per wall second).
+- the simulator's real-time factor (simulated seconds per wall second), and its step timed sample
+  by sample as the loop runs, broken down into the controller's update(), the plant's period and
+  the loop's own work (:mod:`elbowsat.bench_sim`).
 
 Each call is timed alone (``perf_counter_ns``, less the clock's own cost); a sample's time is the
 median over ``repeats`` passes, taken in turn with the regressor's pass so that a change of machine
@@ -39,11 +41,12 @@ import numpy as np
 import pinocchio as pin
 
 from elbowsat._version import versions
+from elbowsat.bench_sim import step_table, time_steps
 from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
 from elbowsat.controllers.kernels import KERNEL_VARIABLE
 from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.sim import Scenario, load_scenario
-from elbowsat.simulation import simulate
+from elbowsat.sim.simulation import simulate
 
 __all__ = ["DEFAULT_ROBOTS", "TARGETS", "BenchmarkRecord", "environment", "format_table", "run_benchmark"]
 
@@ -51,6 +54,7 @@ __all__ = ["DEFAULT_ROBOTS", "TARGETS", "BenchmarkRecord", "environment", "forma
 DEFAULT_ROBOTS = ("planar_elbow", "ur5", "panda")
 #: Targets on Panda (ratio to one regressor call): (scenario, regime) → bound.
 TARGETS = {("default", "update"): 3.0, ("binding", "binding"): 6.0, ("binding", "recovery"): 6.0}
+TARGETS.update({("default", "sim_step"): 12.0, ("binding", "sim_step"): 12.0})
 #: Robot on which :data:`TARGETS` are reported.
 TARGET_ROBOT = "panda"
 #: Kept for callers of the first benchmark: the former single target on update().
@@ -84,7 +88,15 @@ class BenchmarkRecord(NamedTuple):
         implicit_step_us: The implicit step of (16), (27) and (28), compiled kernel only.
         rest_us: The rest of update(): Python, checks, Y of (8) from the two calls, the maps of (16).
         breakdown_path: ``"full"`` (the full-path samples) or ``"shortcut"``: the path broken down.
-        sim_step_us: One step of the simulator (controller, plant, log), ``dt / sim_real_time_factor``.
+        sim_step_us: One step of the simulator (controller, plant, loop), the median over the steps of
+            ``sim_runs`` runs of ``sim_seconds``, each timed as the loop runs (:mod:`elbowsat.bench_sim`).
+        sim_step_mean_us: The mean of those steps (``dt / sim_real_time_factor`` up to the timing's own cost).
+        sim_update_us: Median of the controller's update() inside the simulator.
+        sim_plant_us: Median of the plant's period (``plant.step``: actuators and RK4).
+        sim_loop_us: Median of the loop's own work (a step less its update() and plant.step).
+        sim_step_ratio: The step's median over a regressor call timed alongside each run (the median
+            over the runs): the figure of the ≤ 12× target, steadier than ``sim_step_us / regressor_us``
+            on a loaded machine.
     """
 
     robot: str
@@ -111,9 +123,19 @@ class BenchmarkRecord(NamedTuple):
     rest_us: float = math.nan
     breakdown_path: str = "shortcut"
     sim_step_us: float = math.nan
+    sim_step_mean_us: float = math.nan
+    sim_update_us: float = math.nan
+    sim_plant_us: float = math.nan
+    sim_loop_us: float = math.nan
+    sim_step_ratio: float = math.nan
 
     def ratio(self, regime: str) -> float:
-        """``<regime>_us / regressor_us``; ``regime`` is update, shortcut, binding, recovery or sim_step."""
+        """``<regime>_us / regressor_us``; ``regime`` is update, shortcut, binding, recovery or sim_step.
+
+        For ``sim_step`` it is :attr:`sim_step_ratio`, where measured (each run against its own regressor pass).
+        """
+        if regime == "sim_step" and math.isfinite(self.sim_step_ratio):
+            return self.sim_step_ratio
         return float(getattr(self, f"{regime}_us")) / self.regressor_us
 
 
@@ -266,6 +288,9 @@ def _bench_robot(
     say(f"{name}: simulating {sim_runs} × {sim_seconds:g} s for the real-time factor")
     with _kernel_variable(controller.kernel):
         rtf = _real_time_factor(name, sim_seconds, sim_runs, binding)
+        say(f"{name}: timing the simulator's steps ({sim_runs} × {sim_seconds:g} s, twice)")
+        regressor_pass = functools.partial(per_call_ns, regressor_calls, overhead)
+        steps = time_steps(_scenario(name, sim_seconds, binding), sim_runs, overhead, regressor_pass)
     return BenchmarkRecord(
         robot=str(name),
         nv=int(setup.robot.nv),
@@ -286,7 +311,12 @@ def _bench_robot(
         binding_us=regimes["binding"],
         recovery_us=regimes["recovery"],
         breakdown_path=path,
-        sim_step_us=1e6 * scenario.dt / rtf,
+        sim_step_us=steps.step_median,
+        sim_step_mean_us=steps.step_mean,
+        sim_update_us=steps.update_median,
+        sim_plant_us=steps.plant_median,
+        sim_loop_us=steps.loop_median,
+        sim_step_ratio=steps.ratio,
         **{key: float(value) for key, value in parts.items()},
     )
 
@@ -366,12 +396,16 @@ def format_table(records: Sequence[BenchmarkRecord]) -> str:
     rows2 = [(r.robot, r.scenario, r.breakdown_path, *(_fmt(getattr(r, key)) for key in parts)) for r in records]
     lines += ["One sample broken down, in µs (the full-path samples where there are some; compiled kernel only):"]
     lines += _table(header2, rows2)
+    lines += ["", "The simulator step, in µs (medians, but the mean step; ratios to the regressor):"]
+    lines += _table(*step_table(records, _fmt))
     lines += [
         "Medians per call. regressor: pinocchio.computeJointTorqueRegressor; update: the controller's update(),",
         "as a ratio to it over all samples, on the shortcut, where a bound binds, and after the first binding",
         "where none binds (recovery); full path %: samples that solve (16) and the loop; Y: the Slotine–Li",
         "regressor (8); (16): the model reference alone; sim RTF: simulated s per wall s of the scenario;",
-        "sim step: one simulator step (controller, plant, log) as a ratio to the regressor call.",
+        "sim step: one simulator step (controller, plant, loop), the median of the steps as a ratio to the",
+        "regressor call timed alongside each run; plant: plant.step (actuators and RK4); loop: the step less",
+        "its update() and plant.step.",
     ]
     for r in records:
         for (scenario, regime), bound in TARGETS.items():

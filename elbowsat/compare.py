@@ -24,7 +24,7 @@ from elbowsat._version import versions
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.exceptions import ElbowsatError, OptionError, ScenarioError
 from elbowsat.io import write_json
-from elbowsat.result import SimulationResult, load_result
+from elbowsat.sim.result import SimulationResult, load_result
 from elbowsat.sim.scenario import Scenario
 
 __all__ = [

@@ -79,6 +79,8 @@ MOVED = {
     "elbowsat.base_parameters": "elbowsat.models.base_parameters",
     "elbowsat.regressor": "elbowsat.models.regressor",
     "elbowsat.configurations": "elbowsat.models.configurations",
+    "elbowsat.simulation": "elbowsat.sim.simulation",
+    "elbowsat.result": "elbowsat.sim.result",
     "elbowsat.replay": "elbowsat.viz.replay",
     "elbowsat.plotting": "elbowsat.viz.plotting",
 }

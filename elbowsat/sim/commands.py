@@ -81,7 +81,7 @@ FIGURE_SAMPLES = 20_000
 def draw_figures(result: Any, out: Path) -> list[Path]:
     """Figs 2–6 of ``result`` into ``out``, drawn from every m-th sample past :data:`FIGURE_SAMPLES`."""
     from elbowsat.plotting import save_figures
-    from elbowsat.result import SimulationResult
+    from elbowsat.sim.result import SimulationResult
 
     stride = -(-result.steps // FIGURE_SAMPLES)
     if stride > 1:  # a view, not a copy: matplotlib would hold several copies of every point

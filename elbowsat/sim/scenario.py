@@ -34,9 +34,9 @@ from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.plants import Plant, build_plant
 from elbowsat.plants.factory import check_realism
 from elbowsat.plants.pinocchio import friction_torque
-from elbowsat.result import DEFAULT_SETTLE_TOLERANCE, SimulationResult
+from elbowsat.sim.result import DEFAULT_SETTLE_TOLERANCE, SimulationResult
 from elbowsat.sim.schema import TABLES, TOP, check_keys, check_type, parse_toml
-from elbowsat.simulation import simulate
+from elbowsat.sim.simulation import simulate
 from elbowsat.trajectories import TRAJECTORIES
 from elbowsat.trajectories.default_move import default_move
 from elbowsat.trajectories.point_to_point import PointToPoint

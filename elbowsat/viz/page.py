@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from elbowsat.io import atomic_write
-from elbowsat.result import SimulationResult
+from elbowsat.sim.result import SimulationResult
 from elbowsat.viz.report import report_data
 
 __all__ = ["pack_commands", "write_page"]

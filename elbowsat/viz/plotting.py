@@ -19,7 +19,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from elbowsat.io import atomic_write
-from elbowsat.result import SimulationResult
+from elbowsat.sim.result import SimulationResult
 
 __all__ = [
     "COMPARISON_FIGURES",

@@ -36,7 +36,7 @@ import pinocchio as pin
 
 from elbowsat.exceptions import ElbowsatError, ReplayError, RunFileError
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
-from elbowsat.result import RUN_FILE, SimulationResult, load_result
+from elbowsat.sim.result import RUN_FILE, SimulationResult, load_result
 from elbowsat.viz import meshes as mesh_files
 from elbowsat.viz.scene import FPS, draw, make_actor, node_name
 from elbowsat.viz.server import LOOPBACK, Server, start_server, stop_server

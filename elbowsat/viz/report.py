@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from elbowsat.result import SimulationResult
+from elbowsat.sim.result import SimulationResult
 
 __all__ = ["BUCKETS", "COLORS", "report_data"]
 

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from elbowsat.exceptions import ReplayError
 from elbowsat.models.robots import Robot
-from elbowsat.result import SimulationResult
+from elbowsat.sim.result import SimulationResult
 
 __all__ = ["FPS", "KEY_TOLERANCE", "Actor", "draw", "key_samples", "make_actor", "node_name"]
 
