@@ -3,13 +3,16 @@
 Run from the repository root (no install needed; the repository is put on ``sys.path``; MuJoCo must
 be installed, ``pip install 'elbowsat[mujoco]'``):
 
-    python docs/make_realism.py
+    python docs/make_realism.py            # --fresh: recompute every run instead of resuming
 
 Every controller (and ``proposed`` without its robust term, an ablation) runs on the binding
 scenarios of the elbow, UR5 and Panda, shortened to :data:`DURATIONS`, under one unmodelled effect
-at a time — friction, sensing, delay — then all of them together on both engines. Two worker
-processes; 11 to 19 minutes measured on a shared 2-core machine (load 10 to 20). Every run uses the
-scenario's fixed seed, so the tables are reproducible to the last digit (the timing section is not).
+at a time — friction, sensing, delay — then all of them together on both engines. The runs go
+through the sweep engine (:mod:`elbowsat.sweep`): one sweep per robot with the conditions as its
+``[cases]``, and one per robot for the ablation (:mod:`studies.realism`), on one pool of two worker
+processes; the sweeps' folders are ``build/studies/realism/`` (not committed), which a rerun
+resumes. Every run uses the scenario's fixed seed, so the tables are reproducible to the last
+digit (the timing section is not).
 
 The generated part of ``docs/realism.md`` (between the ``realism:begin`` and ``realism:end``
 markers) is rewritten; the hand-written text outside the markers is kept. The timing is the only
@@ -20,10 +23,9 @@ part that is not reproducible; ``python docs/make_realism.py --timing`` re-measu
 from __future__ import annotations
 
 import copy
-import math
+import shutil
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -31,113 +33,47 @@ import numpy as np
 
 DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
-if str(ROOT) not in sys.path:  # run from a checkout without installing the package
-    sys.path.insert(0, str(ROOT))
+for _path in (ROOT, DOCS):  # run from a checkout without installing the package; the studies package
+    if str(_path) not in sys.path:
+        sys.path.insert(0, str(_path))
+
+from studies.realism import CONDITIONS, CONTROLLERS, DURATIONS, ROBOTS, sweep  # noqa: E402
 
 from elbowsat.scenario import Scenario, load_scenario, versions  # noqa: E402
+from elbowsat.sweep import ProcessPoolBackend, load_analysis, load_table, run_sweep  # noqa: E402
 
 BEGIN, END = "<!-- realism:begin -->", "<!-- realism:end -->"
 TIMING_BEGIN, TIMING_END = "<!-- timing:begin -->", "<!-- timing:end -->"
 PAGE = DOCS / "realism.md"
 FIGURES = DOCS / "figures" / "realism"
+BUILD = ROOT / "build" / "studies" / "realism"
 WORKERS = 2
 DPI = 90
 
-#: The binding scenario of each robot, shortened to :data:`DURATIONS` (the moves last 0.5–0.6 s).
-ROBOTS = {"planar_elbow": "planar_elbow_binding", "ur5": "ur5_binding", "panda": "panda_binding"}
-DURATIONS = {"planar_elbow": 5.0, "ur5": 3.0, "panda": 3.0}
-#: Controllers; ``proposed/no-robust`` is ``proposed`` with k1 = 1e-9 and ζ̂(0) = 0, so ζ̂ ≈ 0.
-CONTROLLERS = (
-    "proposed",
-    "proposed/no-robust",
-    "sadegh-horowitz",
-    "slotine-li",
-    "computed-torque",
-    "pd-gravity",
-    "oracle",
-)
-NO_ROBUST = {"k1": 1e-9, "zeta_hat0": 0.0}
 
-#: Encoder models: 17-bit and 12-bit per turn, position noise, differenced velocity and its filter.
-ENCODER = {
-    "position_resolution": 2 * math.pi / 2**17,
-    "position_noise": 2e-5,
-    "velocity": "difference",
-    "velocity_cutoff": 200.0,
-}
-COARSE = {
-    "position_resolution": 2 * math.pi / 2**12,
-    "position_noise": 2e-4,
-    "velocity": "difference",
-    "velocity_cutoff": 50.0,
-}
-
-
-def friction(level: float) -> dict[str, Any]:
-    """Coulomb level ``level`` ū and viscous 0.2 ``level`` ū per rad/s, as ``[plant]`` keys (ū filled in later)."""
-    return {"friction_level": level}
-
-
-#: Conditions: name → (plant overrides, sensor table). ``friction_level`` is resolved against ū.
-CONDITIONS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
-    "ideal": ({}, {}),
-    "friction 5 %": (friction(0.05), {}),
-    "friction 10 %": (friction(0.10), {}),
-    "friction 20 %": (friction(0.20), {}),
-    "friction 10 %, MuJoCo": ({**friction(0.10), "engine": "mujoco"}, {}),
-    "17-bit encoder": ({}, ENCODER),
-    "12-bit encoder": ({}, COARSE),
-    "delay 1": ({"delay": 1}, {}),
-    "delay 2": ({"delay": 2}, {}),
-    "delay 3": ({"delay": 3}, {}),
-    "all (10 %, 17-bit, delay 1)": ({**friction(0.10), "delay": 1}, ENCODER),
-    "all, MuJoCo": ({**friction(0.10), "delay": 1, "engine": "mujoco"}, ENCODER),
-}
-
-
-def scenario_of(robot: str, condition: str, controller: str) -> Scenario:
-    """The scenario of one run."""
-    data = copy.deepcopy(load_scenario(ROBOTS[robot]).to_dict())
-    data["duration"] = DURATIONS[robot]
-    plant, sensor = copy.deepcopy(CONDITIONS[condition])
-    level = plant.pop("friction_level", 0.0)
-    if level:
-        given = data["plant"].get("torque_limit")
-        limit = np.asarray(given if given is not None else Scenario.from_dict(data).build().robot.torque_limit)
-        data["plant"]["coulomb_friction"] = (level * limit).tolist()
-        data["plant"]["viscous_friction"] = (0.2 * level * limit).tolist()
-    data["plant"].update(plant)
-    if sensor:
-        data["sensor"] = dict(sensor)
-    name = controller.split("/")[0]
-    data["controller"] = name
-    data["controller_options"] = dict(NO_ROBUST) if controller.endswith("no-robust") else {}
-    return Scenario.from_dict(data)
-
-
-def run_one(job: tuple[str, str, str]) -> dict[str, Any]:
-    """Simulate one (robot, condition, controller) and summarise it."""
-    robot, condition, controller = job
-    result = scenario_of(robot, condition, controller).run()
-    metrics = result.metrics()
-    s = result.series
-    v_norm = np.linalg.norm(s["v_cmd"], axis=1)
-    robust = s["zeta_hat"] * s["Phi"]  # ≥ the robust term's norm (Ψ0 = I, ‖z‖/(‖z‖+ε) ≤ 1)
-    meas_err = np.abs(s["q_meas"] - s["q"]).max() if s["q"].size else float("nan")
-    return {
-        "robot": robot,
-        "condition": condition,
-        "controller": controller,
-        "rms": metrics["rms_tracking_error"],
-        "final": metrics["final_tracking_error"],
-        "status": metrics["status"],
-        "saturated": float(np.max(metrics["saturated_fraction"])) if metrics["saturated_fraction"] else 0.0,
-        "robust_share": float(np.mean(robust) / max(float(np.mean(v_norm)), 1e-12)) if s["t"].size else 0.0,
-        "robust_max": float(np.max(robust)) if s["t"].size else 0.0,
-        "measure_error": float(meas_err),
-        "wall": float(result.meta["wall_time_s"]),
-        "rms_series": np.linalg.norm(s["p"], axis=1)[:: max(len(s["t"]) // 250, 1)].tolist(),
-    }
+def run_all(backend: ProcessPoolBackend) -> list[dict[str, Any]]:
+    """Run (or resume) the six sweeps; one record per (robot, condition, controller)."""
+    rows = []
+    for robot in ROBOTS:
+        for no_robust in (False, True):
+            folder = BUILD / f"{robot}{'-no-robust' if no_robust else ''}"
+            result = run_sweep(sweep(robot, no_robust), folder, backend=backend, figures=False)
+            print(f"{folder.relative_to(ROOT)}: {result.summary['done']} done, {result.summary['reused']} reused")
+            analysis = load_analysis(folder)
+            for row in load_table(folder):
+                rows.append(
+                    {
+                        "robot": robot,
+                        "condition": row["case"],
+                        "controller": "proposed/no-robust" if no_robust else row["controller"],
+                        "rms": row["rms_tracking_error"],
+                        "final": row["final_tracking_error"],
+                        "status": row["status"],
+                        "saturated": float(np.max(row["saturated_fraction"])) if row["saturated_fraction"] else 0.0,
+                        **analysis[row["job_id"]],
+                    }
+                )
+    return rows
 
 
 def timing(repeats: int = 1000, blocks: int = 9, runs: int = 3) -> dict[str, float]:
@@ -333,15 +269,17 @@ def main() -> None:
         PAGE.write_text(head + "\n".join(timing_lines(perf)) + tail, encoding="utf-8")
         print(f"wrote the timing of {PAGE} in {time.perf_counter() - tic:.0f} s")
         return
-    jobs = [(r, c, k) for r in ROBOTS for c in CONDITIONS for k in CONTROLLERS]
-    with ProcessPoolExecutor(WORKERS) as pool:
-        rows = list(pool.map(run_one, jobs, chunksize=4))
+    if "--fresh" in sys.argv[1:]:
+        shutil.rmtree(BUILD, ignore_errors=True)
+    with ProcessPoolBackend(WORKERS) as backend:
+        rows = run_all(backend)
     names = figure(rows)
     elapsed = time.perf_counter() - tic
     lines = [
         BEGIN,
         "",
-        f"Generated by `python docs/make_realism.py` in {elapsed:.0f} s ({len(jobs)} runs, {WORKERS} workers);"
+        f"Generated by `python docs/make_realism.py` in {elapsed:.0f} s ({len(rows)} runs, {WORKERS} workers,"
+        " six sweeps of the sweep engine);"
         f" versions {versions()}.",
         "",
         *tables(rows),

@@ -10,12 +10,16 @@
     rows = load_table(result.directory)                           # one dict per job
 
 The modules: :mod:`~elbowsat.sweep.spec` (the file and its jobs), :mod:`~elbowsat.sweep.draws`
-(the ``[random]`` distributions), :mod:`~elbowsat.sweep.jobs` (one job in a worker),
+(the ``[random]`` distributions), :mod:`~elbowsat.sweep.cases` (keys varied together),
+:mod:`~elbowsat.sweep.analysis` (a per-job function of the run), :mod:`~elbowsat.sweep.jobs`
+(one job in a worker),
 :mod:`~elbowsat.sweep.backends` (process pool, Dask), :mod:`~elbowsat.sweep.table`
 (``results.csv``), :mod:`~elbowsat.sweep.summary` (``summary.json``), :mod:`~elbowsat.sweep.run`
 (the whole sweep) and :mod:`~elbowsat.sweep.figures` (matplotlib, imported when drawing).
 """
 
+from elbowsat.sweep.analysis import load_analysis
+from elbowsat.sweep.backends import Backend, DaskBackend, ProcessPoolBackend, make_backend
 from elbowsat.sweep.draws import DISTRIBUTIONS
 from elbowsat.sweep.jobs import Job, JobOutcome, run_job
 from elbowsat.sweep.run import SweepResult, run_sweep
@@ -25,14 +29,19 @@ from elbowsat.sweep.table import load_table, table_columns
 
 __all__ = [
     "DISTRIBUTIONS",
+    "Backend",
+    "DaskBackend",
     "Job",
     "JobOutcome",
+    "ProcessPoolBackend",
     "SweepResult",
     "SweepSpec",
+    "load_analysis",
     "load_sweep",
     "load_table",
     "rms_ratios",
     "run_job",
+    "make_backend",
     "run_sweep",
     "table_columns",
 ]

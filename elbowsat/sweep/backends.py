@@ -57,6 +57,13 @@ def _init_worker() -> None:
 class ProcessPoolBackend(Backend):
     """Local worker processes (``concurrent.futures`` with the ``spawn`` context).
 
+    The pool is started by the first :meth:`run` and kept for the next ones until :meth:`close`
+    (several sweeps can share it). A job that kills its worker process (a crash in compiled
+    code, ``os._exit``, the kernel's out-of-memory killer) breaks the whole pool, and with it
+    every job in flight: the pool is started again and those jobs are rerun one at a time,
+    alone; the one that breaks the pool alone is a row with status ``crashed``, the others get
+    their rows, and the sweep goes on. A worker killed from outside is survived the same way.
+
     Args:
         workers: Number of processes (default: the CPU count).
     """
@@ -64,42 +71,73 @@ class ProcessPoolBackend(Backend):
     def __init__(self, workers: int | None = None) -> None:
         self.workers = max(1, workers or os.cpu_count() or 1)
         self.description = f"process pool, {self.workers} worker{'s' if self.workers != 1 else ''}"
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _executor(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(
+                self.workers, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker
+            )
+        return self._pool
 
     def run(self, jobs: Iterable[Job], runs_dir: str | None) -> Iterator[JobOutcome]:  # noqa: D102
-        pool = ProcessPoolExecutor(
-            self.workers, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker
-        )
         source = iter(jobs)
         pending: dict[Future[JobOutcome], Job] = {}
+        suspects: list[Job] = []  # in flight when the pool broke: rerun alone, one at a time
+        alone = False  # the job in flight runs alone (it is a suspect)
         finished = False
+
+        def submit(job: Job) -> None:
+            pending[self._executor().submit(run_job, job, runs_dir)] = job
+
         try:
-            for job in islice(source, self.workers * _PER_WORKER):
-                pending[pool.submit(run_job, job, runs_dir)] = job
-            while pending:
+            while True:
+                if suspects and not pending:
+                    submit(suspects.pop(0))
+                    alone = True
+                elif not suspects:
+                    alone = False
+                    for job in islice(source, max(0, self.workers * _PER_WORKER - len(pending))):
+                        submit(job)
+                if not pending:
+                    break
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
                     job = pending.pop(future)
                     try:
                         outcome = future.result()
-                    except BrokenProcessPool as exc:
-                        raise SweepAbortedError(
-                            f"a worker process died (killed, or out of memory) with {len(pending) + 1} jobs in flight;"
-                            " rerun the same command to resume"
-                        ) from exc
+                    except BrokenProcessPool:
+                        if alone:
+                            outcome = failed_outcome(job, "crashed", "the job killed its worker process")
+                        else:
+                            suspects += [job, *pending.values()]
+                            pending.clear()
+                            self._discard()
+                            break
                     except Exception as exc:  # e.g. a job that cannot be pickled
                         outcome = failed_outcome(job, "error", f"unexpected {type(exc).__name__}: {exc}")
+                    if outcome.row["status"] == "crashed":
+                        self._discard()
                     yield outcome
-                    for job in islice(source, 1):
-                        pending[pool.submit(run_job, job, runs_dir)] = job
             finished = True
         finally:
-            if finished:
-                pool.shutdown(wait=True)
-            else:  # interrupted: stop now, do not wait for the jobs in flight
-                processes = list((getattr(pool, "_processes", None) or {}).values())
-                pool.shutdown(wait=False, cancel_futures=True)
-                for process in processes:
-                    process.terminate()
+            if not finished:  # interrupted: stop now, do not wait for the jobs in flight
+                self._discard()
+
+    def _discard(self) -> None:
+        """Stop the pool at once (its workers terminated); the next job starts a new one."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        processes = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+
+    def close(self) -> None:  # noqa: D102
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
 
 
 class DaskBackend(Backend):

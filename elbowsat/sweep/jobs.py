@@ -31,6 +31,9 @@ class Job(NamedTuple):
         scenario: The resolved scenario (``Scenario.data``), or the raw keys when ``invalid``.
         timeout: Wall-time limit in s, or None.
         invalid: Why the scenario failed validation (the job then fails at once), or None.
+        analysis: The sweep's per-job analysis as ``module:function``
+            (:mod:`~elbowsat.sweep.analysis`), or None.
+        keep_run: Whether the run is saved when the sweep keeps runs (``keep_runs``).
     """
 
     job_id: str
@@ -40,17 +43,24 @@ class Job(NamedTuple):
     scenario: dict[str, Any]
     timeout: float | None = None
     invalid: str | None = None
+    analysis: str | None = None
+    keep_run: bool = True
 
 
 class JobOutcome(NamedTuple):
-    """What a worker returns: the table row and, for a failed job, its message."""
+    """What a worker returns: the table row, a failed job's message, the analysis' line of JSON."""
 
     row: dict[str, Any]
     error: str | None = None
+    analysis: str | None = None
 
 
 class JobTimeoutError(ElbowsatError, TimeoutError):
     """A job ran past the sweep's per-job ``timeout``."""
+
+
+class _AnalysisError(Exception):
+    """The sweep's analysis raised on a run (the job's row is then ``error``)."""
 
 
 _THREADS_LIMITED = False
@@ -83,8 +93,8 @@ def run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
 
     Args:
         job: The job.
-        runs_dir: When given, the run is saved into ``runs_dir/<job_id>/`` (``run.npz``,
-            ``metrics.json``, ``scenario.json``).
+        runs_dir: When given (and ``job.keep_run``), the run is saved into
+            ``runs_dir/<job_id>/`` (``run.npz``, ``metrics.json``, ``scenario.json``).
 
     Returns:
         The row: ``job_id``, ``controller``, ``seed``, the swept keys, every key of
@@ -108,13 +118,24 @@ def run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
         setup = scenario.build()
         check()
         result = scenario.run(progress=check, setup=setup)
-        if runs_dir is not None:
+        if runs_dir is not None and job.keep_run:
             folder = Path(runs_dir) / job.job_id
             result.save(folder)
             write_json(folder / "scenario.json", result.meta["scenario"])
         metrics = result.metrics()
+        line = None
+        if job.analysis is not None:
+            from elbowsat.sweep.analysis import analysis_line, resolve_analysis
+
+            try:
+                line = analysis_line(job.job_id, resolve_analysis(job.analysis)(scenario, result))
+            except Exception as exc:
+                detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
+                raise _AnalysisError(f"analysis {job.analysis} raised {detail}") from exc
     except JobTimeoutError as exc:
         return failed_outcome(job, "timeout", str(exc), time.perf_counter() - tic)
+    except _AnalysisError as exc:
+        return failed_outcome(job, "error", str(exc), time.perf_counter() - tic)
     except ElbowsatError as exc:
         return failed_outcome(job, "error", f"{type(exc).__name__}: {exc}", time.perf_counter() - tic)
     except Exception as exc:  # a bug in one job must not stop the sweep
@@ -124,4 +145,4 @@ def run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
     row.update({key: value for key, value in metrics.items() if key not in row})
     row["status"] = metrics["status"]
     row["wall_time_s"] = time.perf_counter() - tic
-    return JobOutcome(row)
+    return JobOutcome(row, None, line)

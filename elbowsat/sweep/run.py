@@ -1,12 +1,14 @@
 """Run a sweep into a folder: resume what is done, append each row, write the summary and figures.
 
 The folder holds ``sweep.json`` (the sweep as run), ``results.csv`` (one row per job),
-``errors.jsonl`` (the message of each failed job), ``summary.json`` and the figures; with
-``keep_runs``, ``runs/<job_id>/`` holds each job's run.
+``errors.jsonl`` (the message of each failed job), ``summary.json`` and the figures; with an
+``analysis``, ``analysis.jsonl`` (what it returned for each job); with ``keep_runs``,
+``runs/<job_id>/`` holds each kept job's run.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -18,7 +20,9 @@ from typing import Any, NamedTuple
 from elbowsat.exceptions import SweepError
 from elbowsat.io import write_json
 from elbowsat.scenario import versions
-from elbowsat.sweep.backends import Backend, make_backend
+from elbowsat.sweep.analysis import ANALYSIS_FILE
+from elbowsat.sweep.backends import Backend, DaskBackend, make_backend
+from elbowsat.sweep.jobs import Job
 from elbowsat.sweep.spec import SweepSpec, load_sweep
 from elbowsat.sweep.table import ERRORS_FILE, RESULTS_FILE, ResultTable, table_columns
 
@@ -28,7 +32,16 @@ SPEC_FILE = "sweep.json"
 SUMMARY_FILE = "summary.json"
 RUNS_DIR = "runs"
 #: Every file and folder a sweep writes (``--overwrite`` removes these, and only these).
-_OWN = (SPEC_FILE, RESULTS_FILE, ERRORS_FILE, SUMMARY_FILE, RUNS_DIR, "sweep_ratio_box.png", "sweep_ratio_vs_key.png")
+_OWN = (
+    SPEC_FILE,
+    RESULTS_FILE,
+    ERRORS_FILE,
+    ANALYSIS_FILE,
+    SUMMARY_FILE,
+    RUNS_DIR,
+    "sweep_ratio_box.png",
+    "sweep_ratio_vs_key.png",
+)
 
 
 class SweepResult(NamedTuple):
@@ -93,9 +106,10 @@ def run_sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     overwrite: bool = False,
-    keep_runs: bool = False,
+    keep_runs: bool | Callable[[Job], bool] = False,
     figures: bool = True,
     progress: Callable[[int, int], None] | None = None,
+    backend: Backend | None = None,
 ) -> SweepResult:
     """Run every job of ``spec`` not yet in ``out`` and write the table, the summary and the figures.
 
@@ -106,9 +120,14 @@ def run_sweep(
         scheduler: None for the local process pool, ``"local"`` for a Dask ``LocalCluster``, or
             the address of a running Dask scheduler (``tcp://HOST:PORT``).
         overwrite: Replace a folder that holds another sweep (only the sweep's own files go).
-        keep_runs: Also save each job's run into ``out/runs/<job_id>/``.
+        keep_runs: Also save each job's run into ``out/runs/<job_id>/``; or a predicate of the
+            :class:`~elbowsat.sweep.jobs.Job` (called in this process) that says which jobs' runs
+            to save, e.g. ``lambda job: job.swept["trajectory.td"] == 0.5``.
         figures: Draw the figures (matplotlib) at the end.
         progress: Called as ``progress(done, total)`` after each row, reused rows included.
+        backend: A :class:`~elbowsat.sweep.backends.Backend` to run on, left open (several
+            sweeps can share one process pool or one Dask client); ``workers`` and
+            ``scheduler`` are then ignored.
 
     Returns:
         The :class:`SweepResult`. An interruption (KeyboardInterrupt) still writes the summary
@@ -125,24 +144,31 @@ def run_sweep(
     clear = _check_directory(directory, spec, overwrite)
     swept = spec.swept_keys
     columns = table_columns(swept)
-    backend: Backend = make_backend(scheduler, workers)  # an unreachable scheduler fails here, before any file
-    with backend:
+    owned = backend is None
+    if backend is None:
+        backend = make_backend(scheduler, workers)  # an unreachable scheduler fails here, before any file
+    with backend if owned else contextlib.nullcontext(backend):
         if clear:
             _clear(directory)
         directory.mkdir(parents=True, exist_ok=True)
         write_json(directory / SPEC_FILE, {**spec.to_dict(), "jobs": len(spec), "fingerprint": spec.fingerprint()})
         runs_dir = str(directory / RUNS_DIR) if keep_runs else None
+        keep = keep_runs if callable(keep_runs) else None
         total = len(spec)
         tic = time.perf_counter()
         computed = 0
-        with ResultTable(directory, columns) as table:
+        with ResultTable(directory, columns, analysis=spec.analysis is not None) as table:
             reused = len(table.done)
             if progress is not None:
                 progress(reused, total)
-            todo = (job for job in spec.jobs() if job.job_id not in table.done)
+            todo = (
+                job if keep is None else job._replace(keep_run=bool(keep(job)))
+                for job in spec.jobs()
+                if job.job_id not in table.done
+            )
             try:
                 for outcome in backend.run(todo, runs_dir):
-                    table.append(outcome.row, outcome.error)
+                    table.append(outcome.row, outcome.error, outcome.analysis)
                     computed += 1
                     if progress is not None:
                         progress(reused + computed, total)
@@ -151,7 +177,7 @@ def run_sweep(
 
                 wall = time.perf_counter() - tic
                 extra = {
-                    "versions": _versions(scheduler),
+                    "versions": _versions(isinstance(backend, DaskBackend)),
                     "backend": backend.description,
                     "this_run": {
                         "computed": computed,
@@ -171,9 +197,9 @@ def run_sweep(
     return SweepResult(directory, summary, drawn)
 
 
-def _versions(scheduler: str | None) -> dict[str, str]:
+def _versions(dask: bool) -> dict[str, str]:
     found = versions()
-    if scheduler is not None:
+    if dask:
         import distributed
 
         found["distributed"] = str(distributed.__version__)

@@ -16,8 +16,13 @@ A sweep is a base scenario, the controllers, the seeds, a ``[grid]`` of dotted s
     seed = 7
     "plant.payload" = { uniform = [0.0, 2.0] }
 
-The jobs are (grid point × draw) × seeds × controllers; the ``n`` draws are the same for every
-grid point. Each override is applied onto the base scenario's keys and the result is validated
+    [cases."friction 10 %"]            # optional: named sets of keys varied together
+    "plant.coulomb_friction" = [1.3, 0.4]
+
+    analysis = "mystudy:measure"       # optional: a function of each run, in the worker
+
+The jobs are (case × grid point × draw) × seeds × controllers; the ``n`` draws are the same for
+every grid point (:mod:`~elbowsat.sweep.cases`, :mod:`~elbowsat.sweep.analysis`). Each override is applied onto the base scenario's keys and the result is validated
 by :meth:`Scenario.from_dict`; the job's scenario ``seed`` is the job's seed. A controller
 takes the ``[controller]`` keys it knows, as ``elbowsat compare`` does.
 """
@@ -33,7 +38,7 @@ import math
 import os
 import sys
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +48,8 @@ from elbowsat._validation import format_choices
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.exceptions import ScenarioError, SweepError
 from elbowsat.scenario import Scenario, scenario_keys, shipped_scenarios
+from elbowsat.sweep.analysis import resolve_analysis
+from elbowsat.sweep.cases import CASE_COLUMN, parse_cases
 from elbowsat.sweep.draws import Distribution, parse_distribution
 from elbowsat.sweep.jobs import Job
 
@@ -54,12 +61,14 @@ else:  # pragma: no cover
 __all__ = ["SWEEP_KEYS", "SweepSpec", "job_id", "load_sweep"]
 
 #: Top-level keys of a sweep file.
-SWEEP_KEYS = ("base", "controllers", "seeds", "timeout", "grid", "random")
+SWEEP_KEYS = ("base", "controllers", "seeds", "timeout", "grid", "random", "cases", "analysis")
 #: Scenario keys that are axes of their own (``controllers``, ``seeds``), not dotted keys.
 _AXES = {"controller": "controllers = [...]", "seed": "seeds = [...]"}
 
 
-def job_id(scenario: Mapping[str, Any], controller: str, seed: int, draw: int | None = None) -> str:
+def job_id(
+    scenario: Mapping[str, Any], controller: str, seed: int, draw: int | None = None, case: str | None = None
+) -> str:
     """Stable id of a job: the first 16 hex digits of the SHA-256 of its canonical JSON.
 
     Args:
@@ -70,10 +79,13 @@ def job_id(scenario: Mapping[str, Any], controller: str, seed: int, draw: int | 
         seed: The scenario's seed.
         draw: Index of the ``[random]`` draw, or None without ``[random]`` (two equal draws,
             from a ``choice`` for instance, stay two jobs).
+        case: The name of the job's ``[cases]`` entry, or None without ``[cases]``.
     """
     content: dict[str, Any] = {"scenario": scenario, "controller": controller, "seed": seed}
     if draw is not None:
         content["draw"] = draw
+    if case is not None:
+        content["case"] = case
     text = json.dumps(content, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -117,6 +129,8 @@ class SweepSpec:
         n_random: Number of draws (1 with no ``[random]``: the grid alone).
         random_seed: Seed of the draws (``[random].seed``, default 0).
         timeout: Per-job wall-time limit in s, or None.
+        cases: Case name → its dotted keys and values (empty: no ``[cases]``).
+        analysis: The per-job analysis as ``module:function``, or None.
     """
 
     base: dict[str, Any]
@@ -127,16 +141,18 @@ class SweepSpec:
     n_random: int = 1
     random_seed: int = 0
     timeout: float | None = None
+    cases: dict[str, dict[str, Any]] = field(default_factory=dict)
+    analysis: str | None = None
 
     @property
     def swept_keys(self) -> list[str]:
-        """The dotted keys the sweep varies: the grid's, then the random ones."""
-        return [*self.grid, *self.random]
+        """The columns of what the sweep varies: ``case`` with ``[cases]``, the grid's keys, the random ones."""
+        return [*([CASE_COLUMN] if self.cases else []), *self.grid, *self.random]
 
     @property
     def points(self) -> int:
-        """Number of scenarios (grid combinations × draws)."""
-        return math.prod(len(v) for v in self.grid.values()) * self.n_random
+        """Number of scenarios (cases × grid combinations × draws)."""
+        return max(len(self.cases), 1) * math.prod(len(v) for v in self.grid.values()) * self.n_random
 
     def __len__(self) -> int:
         """Number of jobs."""
@@ -150,21 +166,28 @@ class SweepSpec:
         columns = {key: dist.draw(rng, self.n_random) for key, dist in self.random.items()}
         return [{key: columns[key][i] for key in columns} for i in range(self.n_random)]
 
-    def overrides(self) -> Iterator[tuple[int | None, dict[str, Any]]]:
-        """Every point: the draw's index (None without ``[random]``) and the overrides by dotted key.
+    def overrides(self) -> Iterator[tuple[int | None, str | None, dict[str, Any]]]:
+        """Every point: the draw's index (None without ``[random]``), the case (None without
+        ``[cases]``) and the overrides by dotted key.
 
-        Grid combinations in the order of the file (the last key varies fastest), each with
-        every draw.
+        Case after case, then the grid combinations in the order of the file (the last key varies
+        fastest), each with every draw.
         """
         draws = self.draws()
-        for combo in itertools.product(*self.grid.values()):
-            for index, draw in enumerate(draws):
-                yield (index if self.random else None), {**dict(zip(self.grid, combo, strict=True)), **draw}
+        cases: dict[str | None, dict[str, Any]] = dict(self.cases) if self.cases else {None: {}}
+        for case, fixed in cases.items():
+            for combo in itertools.product(*self.grid.values()):
+                for index, draw in enumerate(draws):
+                    point = {**fixed, **dict(zip(self.grid, combo, strict=True)), **draw}
+                    yield (index if self.random else None), case, point
 
     def jobs(self) -> Iterator[Job]:
         """Every job, point after point, then seed after seed, then controller after controller."""
-        for index, overrides in self.overrides():
+        for index, case, overrides in self.overrides():
             raw = _apply(self.base, overrides)
+            swept = {key: overrides[key] for key in [*self.grid, *self.random]}
+            if case is not None:
+                swept = {CASE_COLUMN: case, **swept}
             try:
                 data: dict[str, Any] | None = Scenario.from_dict(raw, controller=self.controllers[0]).data
                 invalid = None
@@ -173,11 +196,11 @@ class SweepSpec:
             for seed in self.seeds:
                 for name in self.controllers:
                     scenario = {**(data if data is not None else raw), "controller": name, "seed": seed}
-                    identity = job_id(scenario, name, seed, index)
+                    identity = job_id(scenario, name, seed, index, case)
                     accepted = CONTROLLERS[name].options
                     options = scenario.get("controller_options", {})
                     scenario["controller_options"] = {k: v for k, v in options.items() if k in accepted}
-                    yield Job(identity, name, seed, overrides, scenario, self.timeout, invalid)
+                    yield Job(identity, name, seed, swept, scenario, self.timeout, invalid, self.analysis)
 
     def to_dict(self) -> dict[str, Any]:
         """The sweep as plain values (for ``sweep.json``), the base resolved with its defaults."""
@@ -193,6 +216,8 @@ class SweepSpec:
                 **{key: dist.to_dict() for key, dist in self.random.items()},
             },
             "timeout": self.timeout,
+            **({"cases": self.cases} if self.cases else {}),
+            **({"analysis": self.analysis} if self.analysis else {}),
         }
 
     def fingerprint(self) -> str:
@@ -333,7 +358,20 @@ def load_sweep(
         raise SweepError(
             '[random] has n or seed but no random key: add a key such as "plant.payload" = { uniform = [0.0, 2.0] }'
         )
-    options = [key.partition(".")[2] for key in [*grid, *random] if key.startswith("controller.")]
+    cases = parse_cases(
+        data.get("cases", {}),
+        lambda key: _check_key(key, valid),
+        lambda key, value, where: _check_value(base, key, value, where, first),
+    )
+    for name, overrides in cases.items():
+        for key in overrides:
+            if key in grid or key in random:
+                raise SweepError(f"key {key!r} of case {name!r} is also in [grid] or [random]: keep it in one")
+    analysis = data.get("analysis")
+    if analysis is not None:
+        resolve_analysis(analysis)  # the driver checks it imports; each worker imports it again
+    keys = [*grid, *random, *(key for overrides in cases.values() for key in overrides)]
+    options = [key.partition(".")[2] for key in keys if key.startswith("controller.")]
     for option in options:
         if not any(option in CONTROLLERS[name].options for name in controllers):
             raise SweepError(
@@ -348,11 +386,14 @@ def load_sweep(
         int(n_random or 0) if random else 1,
         random_seed,
         None if timeout is None else float(timeout),
+        cases,
+        analysis,
     )
     if len(spec) == 0:
         empty = [f"grid key {k!r}" for k, v in grid.items() if not v]
         empty += ["controllers"] if not controllers else []
         empty += ["seeds"] if not seeds else []
         empty += ["[random] n"] if random and not n_random else []
+        empty += ["[cases]"] if "cases" in data and not cases else []
         raise SweepError(f"the sweep has zero combinations: {', '.join(empty)} is empty; give it at least one value")
     return spec

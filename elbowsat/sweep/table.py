@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from elbowsat.exceptions import SweepError
+from elbowsat.sweep.analysis import ANALYSIS_FILE
 
 __all__ = [
     "ERRORS_FILE",
@@ -114,12 +115,22 @@ def _whole_lines(path: Path) -> int:
     return 0
 
 
+def _open_journal(path: Path) -> int:
+    """A ``.jsonl`` journal opened for appending, a trailing partial line (a killed writer) dropped."""
+    if path.exists():
+        size = _whole_lines(path)
+        if size != path.stat().st_size:
+            os.truncate(path, size)
+    return os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+
+
 class ResultTable:
     """``results.csv`` opened for appending; on open, the rows already there are read.
 
     Args:
         directory: The sweep's folder.
         columns: The header (:func:`table_columns`).
+        analysis: Also keep ``analysis.jsonl`` (a sweep with an ``analysis``).
 
     Attributes:
         done: The job ids of the rows already in the table.
@@ -128,7 +139,7 @@ class ResultTable:
         SweepError: If an existing table has another header (another sweep or version).
     """
 
-    def __init__(self, directory: str | os.PathLike[str], columns: Sequence[str]) -> None:
+    def __init__(self, directory: str | os.PathLike[str], columns: Sequence[str], *, analysis: bool = False) -> None:
         self.path = Path(directory) / RESULTS_FILE
         self.columns = list(columns)
         self.done: set[str] = set()
@@ -148,7 +159,8 @@ class ResultTable:
                 if header is None:
                     os.truncate(self.path, 0)
         self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-        self._errors = os.open(self.path.with_name(ERRORS_FILE), os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        self._errors = _open_journal(self.path.with_name(ERRORS_FILE))
+        self._analysis = _open_journal(self.path.with_name(ANALYSIS_FILE)) if analysis else None
         self._synced = time.monotonic()
         if os.fstat(self._fd).st_size == 0:
             self._write(_line(self.columns))
@@ -165,12 +177,16 @@ class ResultTable:
 
     def sync(self) -> None:
         """Flush the table and the error journal to the disk."""
-        for fd in (self._fd, self._errors):
-            os.fsync(fd)
+        for fd in (self._fd, self._errors, self._analysis):
+            if fd is not None:
+                os.fsync(fd)
         self._synced = time.monotonic()
 
-    def append(self, row: dict[str, Any], error: str | None = None) -> None:
-        """Append one row (and, for a failed job, its message to ``errors.jsonl``)."""
+    def append(self, row: dict[str, Any], error: str | None = None, analysis: str | None = None) -> None:
+        """Append one row (and before it, a failed job's message to ``errors.jsonl``, the line of
+        the sweep's analysis to ``analysis.jsonl``)."""
+        if analysis is not None and self._analysis is not None:
+            self._write(analysis, self._analysis)
         if error is not None:
             self._write(json.dumps({"job_id": row["job_id"], "error": error}) + "\n", self._errors)
         self._write(_line([format_cell(row.get(column)) for column in self.columns]))
@@ -182,9 +198,10 @@ class ResultTable:
             self.sync()
         except OSError:
             pass
-        for fd in (self._fd, self._errors):
+        for fd in (self._fd, self._errors, self._analysis):
             try:
-                os.close(fd)
+                if fd is not None:
+                    os.close(fd)
             except OSError:
                 pass
 
