@@ -35,6 +35,10 @@ NOT_RUN = {
         "sweep.md",
         "from elbowsat.sweep import load_sweep, load_table, run_sweep",
     ): "runs a whole sweep (tests/test_sweep.py)",
+    (
+        "sweep.md",
+        "from elbowsat.sweep import ProcessPoolBackend, load_analysis, run_sweep",
+    ): "runs several sweeps on one pool (tests/test_sweep_studies.py)",
 }
 
 

@@ -200,8 +200,8 @@ def test_failing_jobs_become_rows_and_do_not_stop_the_sweep(tmp_path: Path) -> N
 
 
 def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path) -> None:
-    """Stop a real CLI process with SIGINT; kill its rerun's pool worker (SIGKILL, found in /proc);
-    stop the next rerun with SIGTERM; cut the last row in half; then rerun to the end."""
+    """Stop a real CLI process with SIGINT; kill its rerun's pool worker (SIGKILL, found in /proc), which
+    the sweep survives, then stop that rerun with SIGTERM; cut the last row in half; then rerun to the end."""
     sweep = tmp_path / "long.toml"
     sweep.write_text(
         'controllers = ["proposed", "slotine-li", "oracle"]\nseeds = 3\n[base]\nduration = 0.15\n'
@@ -218,31 +218,31 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path)
                 return int(child)
         raise AssertionError("no pool worker found")
 
-    def run_until(rows: int, sig: int | None) -> int:
-        process = subprocess.Popen(command, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    def wait_for(process: subprocess.Popen[str], rows: int) -> None:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and process.poll() is None:
             table = out / RESULTS_FILE
             if table.exists() and len(table.read_text().splitlines()) - 1 >= rows:
                 break
             time.sleep(0.01)
-        if sig is None:
+
+    def run_until(rows: int, sig: int, kill_worker: bool = False) -> int:
+        process = subprocess.Popen(command, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wait_for(process, rows)
+        if kill_worker:  # the pool breaks; the jobs in flight are rerun alone, and the sweep goes on
             os.kill(pool_worker(process.pid), signal.SIGKILL)
-        else:
-            process.send_signal(sig)
+            wait_for(process, rows + 2)
+            assert process.poll() is None
+        process.send_signal(sig)
         _, err = process.communicate(timeout=60)
         assert "rerun the same command to resume" in err and "Traceback" not in err
-        assert sig is not None or "a worker process died" in err
         return process.returncode
 
     assert run_until(3, signal.SIGINT) == 130
     first = len(_csv_rows(out)) - 1
     assert 3 <= first < total
     assert json.loads((out / "summary.json").read_text())["missing"] == total - first
-    if Path("/proc/self/task").is_dir():
-        assert run_until(first + 3, None) == 1  # a killed worker stops the sweep; the rows stay
-        first = len(_csv_rows(out)) - 1
-    assert run_until(first + 3, signal.SIGTERM) == 130
+    assert run_until(first + 3, signal.SIGTERM, kill_worker=Path("/proc/self/task").is_dir()) == 130
     second = len(_csv_rows(out)) - 1
     assert first < second < total
     # a process killed while writing leaves a partial line: it is dropped and that job rerun
@@ -257,6 +257,7 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path)
     ids = [row[0] for row in _csv_rows(out)[1:]]
     assert len(ids) == len(set(ids)) == total
     assert set(ids) == {job.job_id for job in load_sweep(sweep).jobs()}
+    assert {row["status"] for row in load_table(out)} <= {"settled", "not_settled"}  # the killed worker's jobs reran
 
 
 # --- bad input -----------------------------------------------------------------------------------

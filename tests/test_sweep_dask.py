@@ -1,7 +1,7 @@
 """``elbowsat sweep`` on Dask: a ``LocalCluster``, and a real scheduler and worker on localhost.
 
-The scheduler and the worker are real processes started by the fixture ``dask_cluster``:
-``dask scheduler --host 127.0.0.1 --port 0 --scheduler-file F`` and
+The scheduler and the worker are real processes started by the fixture ``dask_cluster``
+(``tests/dask_processes.py``): ``dask scheduler --host 127.0.0.1 --port 0 --scheduler-file F`` and
 ``dask worker --scheduler-file F --nworkers 1 --nthreads 1``, with this checkout on their
 ``PYTHONPATH``; the fixture stops both (SIGTERM, then SIGKILL) when the module ends. The sweep
 is sent to them by the command line (``elbowsat sweep --scheduler ADDRESS``, its ``main`` called
@@ -12,18 +12,14 @@ but ``wall_time_s``).
 from __future__ import annotations
 
 import json
-import os
 import socket
-import subprocess
-import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+from dask_processes import DaskProcesses
 
-import elbowsat
 from elbowsat.cli import main
 from elbowsat.sweep import load_table, run_sweep
 
@@ -36,15 +32,6 @@ SWEEP = {
     "grid": {"plant.input_scaling": [1.3]},
     "random": {"n": 2, "seed": 3, "plant.payload": {"uniform": [0.0, 1.0]}},
 }
-DASK = str(Path(sys.executable).with_name("dask"))
-
-
-def _env() -> dict[str, str]:
-    env = os.environ.copy()
-    root = str(Path(elbowsat.__file__).resolve().parent.parent)
-    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
-    env["MPLBACKEND"] = "Agg"
-    return env
 
 
 def _without_wall(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -58,54 +45,14 @@ def pool_rows(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, Any]]:
     return _without_wall(load_table(out))
 
 
-def _stop(process: subprocess.Popen[bytes]) -> None:
-    if process.poll() is None:
-        process.terminate()
-        try:
-            process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-
-
 @pytest.fixture(scope="module")
 def dask_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """A real ``dask scheduler`` and ``dask worker`` on localhost; yields the scheduler's address."""
-    folder = tmp_path_factory.mktemp("dask")
-    file = folder / "scheduler.json"
-    logs = [(folder / "scheduler.log").open("wb"), (folder / "worker.log").open("wb")]
-    scheduler = subprocess.Popen(
-        [DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--scheduler-file", str(file), "--no-dashboard"],
-        env=_env(),
-        stdout=logs[0],
-        stderr=subprocess.STDOUT,
-        cwd=folder,
-    )
-    processes = [scheduler]
+    cluster = DaskProcesses(tmp_path_factory.mktemp("dask"))
     try:
-        deadline = time.monotonic() + 60
-        while not file.exists() and time.monotonic() < deadline and scheduler.poll() is None:
-            time.sleep(0.1)
-        assert file.exists(), (folder / "scheduler.log").read_text()
-        worker = subprocess.Popen(
-            [DASK, "worker", "--scheduler-file", str(file), "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
-            env=_env(),
-            stdout=logs[1],
-            stderr=subprocess.STDOUT,
-            cwd=folder,
-        )
-        processes.append(worker)
-        address = json.loads(file.read_text())["address"]
-        from dask.distributed import Client
-
-        with Client(address, timeout=30) as client:
-            client.wait_for_workers(1, timeout=60)
-        yield address
+        yield cluster.address
     finally:
-        for process in reversed(processes):
-            _stop(process)
-        for log in logs:
-            log.close()
+        cluster.close()
 
 
 def test_a_local_cluster_of_two_workers_gives_the_pool_s_table(pool_rows: list[dict[str, Any]], tmp_path: Path) -> None:

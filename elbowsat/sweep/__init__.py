@@ -39,9 +39,9 @@ __all__ = [
     "load_analysis",
     "load_sweep",
     "load_table",
+    "make_backend",
     "rms_ratios",
     "run_job",
-    "make_backend",
     "run_sweep",
     "table_columns",
 ]

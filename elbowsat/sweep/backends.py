@@ -162,6 +162,8 @@ class DaskBackend(Backend):
                 "--scheduler needs dask.distributed, which is not installed: pip install 'elbowsat[sweep]'"
             ) from exc
         self.cluster: Any = None
+        self.address = "a LocalCluster"
+        self._levels: dict[str, int] = {}
         if scheduler == "local":
             count = max(1, workers or os.cpu_count() or 1)
             self.cluster = LocalCluster(
@@ -176,7 +178,8 @@ class DaskBackend(Backend):
             return
         if "://" not in scheduler:
             raise SweepError(f"--scheduler must be 'local' or an address such as tcp://HOST:8786, got {scheduler!r}")
-        logging.getLogger("distributed").setLevel(logging.CRITICAL)  # the one-line error says it all
+        self._silence()  # the one-line error says it all: no reconnection tracebacks in the log
+        self.address = scheduler
         try:
             self.client = Client(scheduler, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
@@ -211,8 +214,13 @@ class DaskBackend(Backend):
                 except KilledWorker as exc:  # the job took down the workers it was given to
                     outcome = failed_outcome(job, "crashed", f"killed its workers ({exc})")
                 except Exception as exc:
+                    detail = " ".join(str(exc).split())  # one line
+                    if "connection-lost" in detail:
+                        lead = f"lost the connection to the Dask scheduler at {self.address}"
+                    else:
+                        lead = f"lost the Dask scheduler at {self.address} or its workers"
                     raise SweepAbortedError(
-                        f"lost the Dask scheduler or its workers ({type(exc).__name__}: {exc});"
+                        f"{lead} ({type(exc).__name__}: {detail}); the rows done are kept:"
                         " rerun the same command to resume"
                     ) from exc
                 finally:
@@ -224,10 +232,22 @@ class DaskBackend(Backend):
             for future in list(queue.futures):
                 future.cancel()
 
+    def _silence(self) -> None:
+        """Quiet every ``distributed`` logger while the backend is open (restored by :meth:`close`)."""
+        names = ["distributed", *(n for n in logging.root.manager.loggerDict if n.startswith("distributed."))]
+        for name in names:
+            logger = logging.getLogger(name)
+            self._levels[name] = logger.level
+            logger.setLevel(logging.CRITICAL)
+
     def close(self) -> None:  # noqa: D102
-        self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+        try:
+            self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+        finally:
+            for name, level in self._levels.items():
+                logging.getLogger(name).setLevel(level)
 
 
 def make_backend(scheduler: str | None = None, workers: int | None = None) -> Backend:

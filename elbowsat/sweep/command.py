@@ -112,7 +112,8 @@ def sweep_command(args: argparse.Namespace) -> int:
         console.print(table)
     if summary["failed"]:
         print(
-            f"elbowsat: warning: {summary['failed']} jobs failed; their messages are in {out}/errors.jsonl",
+            f"elbowsat: warning: {summary['failed']} job{'s' if summary['failed'] != 1 else ''} failed;"
+            f" their messages are in {out}/errors.jsonl",
             file=sys.stderr,
         )
     figures = f" and {len(result.figures)} figures" if result.figures else ""

@@ -19,11 +19,11 @@ A sweep is a base scenario, the controllers, the seeds, a ``[grid]`` of dotted s
     [cases."friction 10 %"]            # optional: named sets of keys varied together
     "plant.coulomb_friction" = [1.3, 0.4]
 
-    analysis = "mystudy:measure"       # optional: a function of each run, in the worker
-
-The jobs are (case × grid point × draw) × seeds × controllers; the ``n`` draws are the same for
-every grid point (:mod:`~elbowsat.sweep.cases`, :mod:`~elbowsat.sweep.analysis`). Each override is applied onto the base scenario's keys and the result is validated
-by :meth:`Scenario.from_dict`; the job's scenario ``seed`` is the job's seed. A controller
+and, before the tables, ``analysis = "mystudy:measure"`` (optional: a function of each run,
+called in the worker). The jobs are (case × grid point × draw) × seeds × controllers; the ``n``
+draws are the same for every grid point (:mod:`~elbowsat.sweep.cases`,
+:mod:`~elbowsat.sweep.analysis`). Each override is applied onto the base scenario's keys and the
+result is validated by :meth:`Scenario.from_dict`; the job's scenario ``seed`` is the job's seed. A controller
 takes the ``[controller]`` keys it knows, as ``elbowsat compare`` does.
 """
 
@@ -167,14 +167,16 @@ class SweepSpec:
         return [{key: columns[key][i] for key in columns} for i in range(self.n_random)]
 
     def overrides(self) -> Iterator[tuple[int | None, str | None, dict[str, Any]]]:
-        """Every point: the draw's index (None without ``[random]``), the case (None without
-        ``[cases]``) and the overrides by dotted key.
+        """Every point: the draw's index, the case and the overrides by dotted key.
 
-        Case after case, then the grid combinations in the order of the file (the last key varies
-        fastest), each with every draw.
+        The index is None without ``[random]``, the case None without ``[cases]``. Case after
+        case, then the grid combinations in the order of the file (the last key varies fastest),
+        each with every draw.
         """
         draws = self.draws()
-        cases: dict[str | None, dict[str, Any]] = dict(self.cases) if self.cases else {None: {}}
+        cases: dict[str | None, dict[str, Any]] = {None: {}}
+        if self.cases:
+            cases = {name: keys for name, keys in self.cases.items()}
         for case, fixed in cases.items():
             for combo in itertools.product(*self.grid.values()):
                 for index, draw in enumerate(draws):

@@ -183,8 +183,10 @@ class ResultTable:
         self._synced = time.monotonic()
 
     def append(self, row: dict[str, Any], error: str | None = None, analysis: str | None = None) -> None:
-        """Append one row (and before it, a failed job's message to ``errors.jsonl``, the line of
-        the sweep's analysis to ``analysis.jsonl``)."""
+        """Append one row; before it, a failed job's message and the line of the analysis.
+
+        The message goes to ``errors.jsonl``, the analysis' line to ``analysis.jsonl``.
+        """
         if analysis is not None and self._analysis is not None:
             self._write(analysis, self._analysis)
         if error is not None:
