@@ -49,6 +49,42 @@ class Backend(ABC):
         self.close()
 
 
+class _Feed:
+    """What to submit next: jobs from the source up to a window, or a lost job rerun alone.
+
+    A job lost with its worker process might be the one that killed it, or only its neighbour.
+    Such suspects are rerun one at a time with nothing else in flight; a suspect that is lost
+    again while alone killed its worker itself, and is ``crashed``.
+
+    Args:
+        jobs: The jobs to run.
+        window: Jobs in flight at most.
+    """
+
+    def __init__(self, jobs: Iterable[Job], window: int) -> None:
+        self.source = iter(jobs)
+        self.window = window
+        self.suspects: list[Job] = []
+        self.alone = False  # the one job in flight is a suspect, alone
+
+    def next(self, in_flight: int) -> list[Job]:
+        """The jobs to submit now, with ``in_flight`` jobs running."""
+        if self.suspects:
+            if in_flight:
+                return []  # let the others finish first
+            self.alone = True
+            return [self.suspects.pop(0)]
+        self.alone = False
+        return list(islice(self.source, max(0, self.window - in_flight)))
+
+    def lost(self, job: Job, *others: Job) -> JobOutcome | None:
+        """``job`` was lost with its worker: its ``crashed`` row if it ran alone, else None (rerun alone later)."""
+        if self.alone:
+            return failed_outcome(job, "crashed", "the job killed its worker process")
+        self.suspects += [job, *others]
+        return None
+
+
 def _init_worker() -> None:
     """A pool worker leaves Ctrl-C to the parent, which stops the pool."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -61,8 +97,9 @@ class ProcessPoolBackend(Backend):
     (several sweeps can share it). A job that kills its worker process (a crash in compiled
     code, ``os._exit``, the kernel's out-of-memory killer) breaks the whole pool, and with it
     every job in flight: the pool is started again and those jobs are rerun one at a time,
-    alone; the one that breaks the pool alone is a row with status ``crashed``, the others get
-    their rows, and the sweep goes on. A worker killed from outside is survived the same way.
+    alone (:class:`_Feed`); the one that breaks the pool alone is a row with status ``crashed``,
+    the others get their rows, and the sweep goes on. A worker killed from outside is survived
+    the same way.
 
     Args:
         workers: Number of processes (default: the CPU count).
@@ -81,44 +118,30 @@ class ProcessPoolBackend(Backend):
         return self._pool
 
     def run(self, jobs: Iterable[Job], runs_dir: str | None) -> Iterator[JobOutcome]:  # noqa: D102
-        source = iter(jobs)
+        feed = _Feed(jobs, self.workers * _PER_WORKER)
         pending: dict[Future[JobOutcome], Job] = {}
-        suspects: list[Job] = []  # in flight when the pool broke: rerun alone, one at a time
-        alone = False  # the job in flight runs alone (it is a suspect)
         finished = False
-
-        def submit(job: Job) -> None:
-            pending[self._executor().submit(run_job, job, runs_dir)] = job
-
         try:
             while True:
-                if suspects and not pending:
-                    submit(suspects.pop(0))
-                    alone = True
-                elif not suspects:
-                    alone = False
-                    for job in islice(source, max(0, self.workers * _PER_WORKER - len(pending))):
-                        submit(job)
+                for job in feed.next(len(pending)):
+                    pending[self._executor().submit(run_job, job, runs_dir)] = job
                 if not pending:
                     break
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
                     job = pending.pop(future)
                     try:
-                        outcome = future.result()
-                    except BrokenProcessPool:
-                        if alone:
-                            outcome = failed_outcome(job, "crashed", "the job killed its worker process")
-                        else:
-                            suspects += [job, *pending.values()]
-                            pending.clear()
-                            self._discard()
+                        outcome: JobOutcome | None = future.result()
+                    except BrokenProcessPool:  # every job in flight is lost with the pool
+                        outcome = feed.lost(job, *pending.values())
+                        pending.clear()
+                        self._discard()
+                        if outcome is None:
                             break
                     except Exception as exc:  # e.g. a job that cannot be pickled
                         outcome = failed_outcome(job, "error", f"unexpected {type(exc).__name__}: {exc}")
-                    if outcome.row["status"] == "crashed":
-                        self._discard()
-                    yield outcome
+                    if outcome is not None:
+                        yield outcome
             finished = True
         finally:
             if not finished:  # interrupted: stop now, do not wait for the jobs in flight
@@ -142,6 +165,12 @@ class ProcessPoolBackend(Backend):
 
 class DaskBackend(Backend):
     """A Dask cluster: a running scheduler (``tcp://HOST:PORT``) or a ``LocalCluster`` (``"local"``).
+
+    The scheduler reruns the tasks of a worker that died on the other workers. A task it gives
+    up on (``KilledWorker``, after ``distributed.scheduler.allowed-failures`` deaths) may only
+    have shared a worker with the job that killed it, so it is rerun once more, alone, as on the
+    process pool: lost again alone, it is ``crashed``. A lost scheduler ends the run with
+    :class:`SweepAbortedError`.
 
     Args:
         scheduler: ``"local"``, or the scheduler's address.
@@ -193,26 +222,28 @@ class DaskBackend(Backend):
         from dask.distributed import as_completed
         from distributed import KilledWorker
 
-        window = max(4, _PER_WORKER * sum(self.client.nthreads().values()))
-        source = iter(jobs)
+        feed = _Feed(jobs, max(4, _PER_WORKER * sum(self.client.nthreads().values())))
         pending: dict[Any, Job] = {}
+        attempts: dict[str, int] = {}
+        queue = as_completed(loop=self.client.loop)
 
-        def submit(job: Job) -> Any:
-            future = self.client.submit(run_job, job, runs_dir, key=f"elbowsat-job-{job.job_id}", pure=False)
-            pending[future.key] = job
-            return future
+        def fill() -> None:
+            for job in feed.next(len(pending)):
+                attempt = attempts[job.job_id] = attempts.get(job.job_id, -1) + 1  # a rerun is a new task
+                key = f"elbowsat-job-{job.job_id}" + (f"-{attempt}" if attempt else "")
+                future = self.client.submit(run_job, job, runs_dir, key=key, pure=False)
+                pending[future.key] = job
+                queue.add(future)
 
-        first = [submit(job) for job in islice(source, window)]
-        if not first:
-            return
-        queue = as_completed(first, loop=self.client.loop)
         try:
-            for future in queue:
+            fill()
+            while not queue.is_empty():
+                future = next(queue)
                 job = pending.pop(future.key)
                 try:
-                    outcome = future.result()
-                except KilledWorker as exc:  # the job took down the workers it was given to
-                    outcome = failed_outcome(job, "crashed", f"killed its workers ({exc})")
+                    outcome: JobOutcome | None = future.result()
+                except KilledWorker:  # the scheduler gave up on it: its workers died while it ran
+                    outcome = feed.lost(job)
                 except Exception as exc:
                     detail = " ".join(str(exc).split())  # one line
                     if "connection-lost" in detail:
@@ -225,9 +256,9 @@ class DaskBackend(Backend):
                     ) from exc
                 finally:
                     future.release()
-                yield outcome
-                for job in islice(source, 1):
-                    queue.add(submit(job))
+                if outcome is not None:
+                    yield outcome
+                fill()
         finally:
             for future in list(queue.futures):
                 future.cancel()
