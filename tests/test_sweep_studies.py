@@ -142,3 +142,18 @@ def test_the_cli_reads_cases_and_analysis_from_the_file(tmp_path: Path, capsys: 
     assert main(["sweep", str(bad), "--out", str(tmp_path / "bad")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "cannot import 'nowhere'" in err and not (tmp_path / "bad").exists()
+
+
+def test_the_docs_studies_are_valid_sweeps_of_their_documented_sizes(monkeypatch: pytest.MonkeyPatch) -> None:
+    """docs/make_saturation_study.py runs 540 jobs in 10 sweeps, docs/make_realism.py 252 in 6 (docs/sweep.md)."""
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parent.parent / "docs"))
+    from studies import realism
+    from studies.saturation.parts import parts
+
+    saturation = [load_sweep(part.sweep) for part in parts()]
+    assert len(saturation) == 10 and sum(len(spec) for spec in saturation) == 540
+    assert len({spec.fingerprint() for spec in saturation}) == 10
+    assert all(spec.analysis and spec.analysis.startswith("studies.saturation.measure:") for spec in saturation)
+    sweeps = [load_sweep(realism.sweep(robot, flag)) for robot in realism.ROBOTS for flag in (False, True)]
+    assert sum(len(spec) for spec in sweeps) == 252
+    assert all(list(spec.cases) == list(realism.CONDITIONS) for spec in sweeps)

@@ -51,7 +51,7 @@ def parse_cases(
     for name, overrides in table.items():
         if not isinstance(overrides, Mapping):
             raise SweepError(
-                f"case {name!r} must be a table of dotted keys such as [cases.{name}] \"plant.payload\" = 1.0,"
+                f'case {name!r} must be a table of dotted keys such as [cases.{name}] "plant.payload" = 1.0,'
                 f" got {overrides!r}"
             )
         for key, value in overrides.items():

@@ -65,7 +65,7 @@ class Part(NamedTuple):
     part: str
     sweep: dict[str, Any]
     keep: Any = None
-    fields: dict[str, Any] = {}
+    fields: dict[str, Any] | None = None
 
 
 def _limits(scales: tuple[float, ...]) -> list[list[float]]:
@@ -205,7 +205,8 @@ def parts() -> list[Part]:
                     "grid": {
                         "trajectory.td": list(ARM_TDS),
                         "plant.torque_limit": [
-                            [bound * x for x in load_scenario(name).data["plant"]["torque_limit"]] for bound in ARM_BOUNDS
+                            [bound * x for x in load_scenario(name).data["plant"]["torque_limit"]]
+                            for bound in ARM_BOUNDS
                         ],
                         "plant.payload": list(ARM_PAYLOADS),
                     },
@@ -234,7 +235,7 @@ def _record(part: Part, row: dict[str, Any], analysis: dict[str, Any], folder: P
     """One run as the report reads it: the part's keys, the metrics, the analysis, the kept series."""
     metrics = {key: row[key] for key in metric_keys()}
     td = row["trajectory.td"]
-    record: dict[str, Any] = {"part": part.part, **part.fields, "td": td, "controller": row["controller"]}
+    record: dict[str, Any] = {"part": part.part, **(part.fields or {}), "td": td, "controller": row["controller"]}
     if part.part == "arms":
         limits = part.sweep["grid"]["plant.torque_limit"]
         record["bound"] = ARM_BOUNDS[limits.index(row["plant.torque_limit"])]

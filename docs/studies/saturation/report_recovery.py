@@ -110,7 +110,9 @@ def section_recovery(grid: dict[tuple, dict], stats: dict[str, Any], figure: str
         fast.append((ratio_fast, cell))
         fair.append((ratio_fair, cell))
         gains.append(grid_rms(grid, cell, "proposed", lam) / grid_rms(grid, cell, "proposed"))
-        moves = [f"{fmt(grid_rms(grid, cell, n))} → {fmt(grid_rms(grid, cell, n, lam))}" for n in ("proposed", *BASELINES)]
+        moves = [
+            f"{fmt(grid_rms(grid, cell, n))} → {fmt(grid_rms(grid, cell, n, lam))}" for n in ("proposed", *BASELINES)
+        ]
         lines.append(
             f"| {cell[0]:g} | {cell[1]:g} | {cell[2]:g} | {' | '.join(moves)} | {ratio:.2f} "
             f"| {ratio_fast:.2f} | {ratio_fair:.2f} |"
@@ -122,7 +124,8 @@ def section_recovery(grid: dict[tuple, dict], stats: dict[str, Any], figure: str
 
     def stuck(name: str, Lambda: float | None) -> int:  # runs still at a bound in their last second
         return sum(
-            grid[(*c, BASE_DT, name, Lambda)]["summary"].get("release_s", 0.0) > GRID_DURATION - 1.0 for c in grid_cells()
+            grid[(*c, BASE_DT, name, Lambda)]["summary"].get("release_s", 0.0) > GRID_DURATION - 1.0
+            for c in grid_cells()
         )
 
     lines += [
@@ -140,8 +143,8 @@ def section_recovery(grid: dict[tuple, dict], stats: dict[str, Any], figure: str
         )
         + ".",
         f"- Ratio of `proposed`: geometric mean {g:.2f} (worst {w:.2f}) with Λ = I; **{gf:.2f}** (worst {wf:.2f}, "
-        f"{cell_text(wfc)}) with Λ = {lam:g} I for all three; **{ga:.2f}** (worst {wa:.2f}, {cell_text(wac)}) against the "
-        "best baseline run at either Λ.",
+        f"{cell_text(wfc)}) with Λ = {lam:g} I for all three; **{ga:.2f}** (worst {wa:.2f}, {cell_text(wac)})"
+        " against the best baseline run at either Λ.",
         "",
         f"![Recovery of ‖p‖ with Λ = I and Λ = 5 I]({figure})",
         "",
