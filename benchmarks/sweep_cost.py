@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from elbowsat.scenario import Scenario  # noqa: E402
+from elbowsat.sim import Scenario  # noqa: E402
 from elbowsat.sweep import load_sweep, run_job  # noqa: E402
 from elbowsat.sweep.table import ResultTable, table_columns  # noqa: E402
 

@@ -35,7 +35,7 @@ ROOT = DOCS.parent
 if str(ROOT) not in sys.path:  # run from a checkout without installing the package
     sys.path.insert(0, str(ROOT))
 
-from elbowsat.scenario import Scenario, load_scenario, versions  # noqa: E402
+from elbowsat.sim import Scenario, load_scenario, versions  # noqa: E402
 
 BEGIN, END = "<!-- peers:begin -->", "<!-- peers:end -->"
 PAGE = DOCS / "peers-study.md"

@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from elbowsat.scenario import load_scenario
+from elbowsat.sim import load_scenario
 
 T0 = 0.2  # s into the move
 

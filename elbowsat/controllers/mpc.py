@@ -236,7 +236,7 @@ class MPCController(Controller):
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """x_d(t + j h) for j = 0..N, and the accelerations, from the trajectory.
 
-        Without a trajectory (``update`` called outside :func:`~elbowsat.simulation.simulate`), the
+        Without a trajectory (``update`` called outside :func:`~elbowsat.sim.simulation.simulate`), the
         reference is extrapolated at constant velocity from (q_d, q̇_d).
         """
         n, h = self.ocp.knots, self.ocp.step

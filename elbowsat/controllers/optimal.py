@@ -113,7 +113,7 @@ class OptimalController(Controller):
     """One optimal-control solve over the whole run on the true plant, then followed with its gains.
 
     Build it from a scenario or with :meth:`for_plant`; it needs the trajectory and the duration,
-    which :func:`~elbowsat.simulation.simulate` hands over (:meth:`prepare`).
+    which :func:`~elbowsat.sim.simulation.simulate` hands over (:meth:`prepare`).
 
     Args:
         model: A :class:`~elbowsat.models.robots.Robot` or a ``pinocchio.Model``.

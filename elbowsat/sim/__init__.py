@@ -5,6 +5,7 @@ keys), :mod:`~elbowsat.sim.loading` (files and shipped scenarios), :mod:`~elbows
 (the sampled closed loop) and :mod:`~elbowsat.sim.result` (``SimulationResult``, metrics, run.npz).
 """
 
+from elbowsat._version import versions
 from elbowsat.sim.loading import COMPARISON_DEFAULTS, load_comparison_scenario, load_scenario, shipped_scenarios
 from elbowsat.sim.result import (
     DEFAULT_SETTLE_TOLERANCE,
@@ -41,4 +42,5 @@ __all__ = [
     "scenario_keys",
     "shipped_scenarios",
     "simulate",
+    "versions",
 ]

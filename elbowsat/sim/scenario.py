@@ -268,7 +268,7 @@ class Scenario:
         """Simulate the scenario (building it unless ``setup`` is given); the metadata holds the scenario.
 
         ``stop`` is asked before every sample; when it returns true the run ends, marked
-        ``interrupted`` (see :func:`~elbowsat.simulation.simulate`).
+        ``interrupted`` (see :func:`~elbowsat.sim.simulation.simulate`).
         """
         setup = setup if setup is not None else self.build()
         feasibility = self.feasibility(setup)

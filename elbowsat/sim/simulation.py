@@ -178,7 +178,7 @@ def simulate(
         stop: Asked before each sample; true stops the run, marked interrupted.
 
     Returns:
-        The :class:`~elbowsat.result.SimulationResult`.
+        The :class:`~elbowsat.sim.result.SimulationResult`.
 
     Raises:
         ResourceError: If the logs would not fit in the memory available.

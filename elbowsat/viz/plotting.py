@@ -1,6 +1,6 @@
 """Figures of a run, matching the paper's Figs 2–6. Imports matplotlib; ``import elbowsat`` does not.
 
-Each ``plot_*`` function takes a :class:`~elbowsat.result.SimulationResult`, draws on the given
+Each ``plot_*`` function takes a :class:`~elbowsat.sim.result.SimulationResult`, draws on the given
 axes (one per joint) or on a new figure, and returns the figure and its axes. No pyplot state is
 used, so the functions work headless.
 """
