@@ -246,7 +246,7 @@ class DaskBackend(Backend):
                     outcome = feed.lost(job)
                 except Exception as exc:
                     detail = " ".join(str(exc).split())  # one line
-                    if "connection-lost" in detail:
+                    if "connection-lost" in detail or isinstance(exc, OSError):  # CommClosedError too
                         lead = f"lost the connection to the Dask scheduler at {self.address}"
                     else:
                         lead = f"lost the Dask scheduler at {self.address} or its workers"
