@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import elbowsat
@@ -290,6 +291,30 @@ def test_bad_input_is_one_line_exit_2_and_no_folder(
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("elbowsat: error: ") and message in err
     assert not out.exists()
+
+
+def test_a_folder_computed_by_other_versions_is_not_resumed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """sweep.json records the versions; a resume under another Pinocchio would mix two versions' rows."""
+    sweep = tmp_path / "a.toml"
+    sweep.write_text('controllers = ["oracle"]\n[base]\nduration = 0.05\n[grid]\n"trajectory.td" = [1.0, 0.9]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--out", str(out), "--workers", "1", "--no-figures"]) == 0
+    spec_file = out / "sweep.json"
+    content = json.loads(spec_file.read_text())
+    assert content["versions"]["pinocchio"] == pin.__version__
+    assert main(["sweep", str(sweep), "--out", str(out), "--workers", "1", "--no-figures"]) == 0  # same: resumes
+    assert json.loads((out / "summary.json").read_text())["reused"] == 2
+    content["versions"]["pinocchio"] = "0.0.1"
+    spec_file.write_text(json.dumps(content))
+    before = (out / RESULTS_FILE).read_text()
+    capsys.readouterr()
+    assert main(["sweep", str(sweep), "--out", str(out), "--workers", "1", "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert f"pinocchio 0.0.1 → {pin.__version__}" in err and "--overwrite" in err and err.count("\n") == 1
+    assert (out / RESULTS_FILE).read_text() == before
+    assert main(["sweep", str(sweep), "--out", str(out), "--workers", "1", "--no-figures", "--overwrite"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["reused"] == 0 and summary["done"] == 2
 
 
 def test_unknown_dotted_key_lists_the_valid_ones() -> None:

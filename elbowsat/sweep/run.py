@@ -78,7 +78,15 @@ def _check_directory(directory: Path, spec: SweepSpec, overwrite: bool) -> bool:
         except (OSError, ValueError):
             previous = None
         if previous == spec.fingerprint():
-            return False  # the same sweep: resume
+            changed = _changed_versions(spec_file)
+            if not changed:
+                return False  # the same sweep, by the same versions: resume
+            if overwrite:
+                return True
+            raise SweepError(
+                f"{directory} was computed with other versions ({', '.join(changed)}): its rows and new ones would"
+                " mix in one table; pass --overwrite to recompute it, or choose another --out"
+            )
         if overwrite:
             return True
         raise SweepError(
@@ -88,6 +96,27 @@ def _check_directory(directory: Path, spec: SweepSpec, overwrite: bool) -> bool:
     if overwrite:
         return True
     raise SweepError(f"{directory} is not empty and holds no sweep: choose another --out, or pass --overwrite")
+
+
+#: The versions a resumed folder must share with this process: rows by two of them would mix in one table.
+RESUME_VERSIONS = ("elbowsat", "pinocchio", "numpy")
+
+
+def _changed_versions(spec_file: Path) -> list[str]:
+    """What differs between the versions recorded in ``sweep.json`` and this process's (``name old → new``).
+
+    Folders written before the versions were recorded are taken as they are.
+    """
+    try:
+        recorded = json.loads(spec_file.read_text(encoding="utf-8")).get("versions") or {}
+    except (OSError, ValueError):
+        recorded = {}
+    current = versions()
+    return [
+        f"{name} {recorded[name]} → {current[name]}"
+        for name in RESUME_VERSIONS
+        if name in recorded and recorded[name] != current[name]
+    ]
 
 
 def _clear(directory: Path) -> None:
@@ -151,7 +180,8 @@ def run_sweep(
         if clear:
             _clear(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        write_json(directory / SPEC_FILE, {**spec.to_dict(), "jobs": len(spec), "fingerprint": spec.fingerprint()})
+        identity = {"jobs": len(spec), "fingerprint": spec.fingerprint(), "versions": versions()}
+        write_json(directory / SPEC_FILE, {**spec.to_dict(), **identity})
         runs_dir = str(directory / RUNS_DIR) if keep_runs else None
         keep = keep_runs if callable(keep_runs) else None
         total = len(spec)
