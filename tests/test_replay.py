@@ -548,6 +548,27 @@ def browser() -> str:
     pytest.skip(reason)
 
 
+#: Wall time one headless Chromium gets, and how many times a hung one is started afresh. On a loaded
+#: 2-core machine it has, rarely, hung for good after the page was ready (the process never exits,
+#: whatever its virtual-time budget); a second process with a fresh profile renders the same page.
+BROWSER_TIMEOUT, BROWSER_ATTEMPTS = 180, 2
+
+
+def _browser_run(command: list[str]) -> subprocess.CompletedProcess[str] | None:
+    """Run headless Chromium in its own process group; None if it hung (the whole group is killed)."""
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    try:
+        stdout, stderr = process.communicate(timeout=BROWSER_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)  # its renderer and GPU processes too
+        process.communicate()
+        return None
+    return subprocess.CompletedProcess(command, process.returncode, stdout, stderr)
+
+
 def _chromium(browser: str, url: str, out: Path, size: tuple[int, int], budget: int, *, dom: bool = False) -> Any:
     """Render ``url`` in headless Chromium for ``budget`` ms of virtual time: its PNG as RGB, or its DOM."""
     from PIL import Image
@@ -555,14 +576,18 @@ def _chromium(browser: str, url: str, out: Path, size: tuple[int, int], budget: 
     args = [
         browser,
         *CHROMIUM_FLAGS,
-        f"--user-data-dir={out.with_suffix('.profile')}",
         f"--window-size={size[0]},{size[1]}",
         f"--virtual-time-budget={budget}",
         "--dump-dom" if dom else f"--screenshot={out}",
     ]
     if url.startswith("file:"):
         args.append("--host-resolver-rules=MAP * ~NOTFOUND")  # offline: the page must need no network
-    proc = subprocess.run([*args, url], capture_output=True, text=True, timeout=600)
+    for attempt in range(BROWSER_ATTEMPTS):
+        proc = _browser_run([*args, f"--user-data-dir={out.with_suffix(f'.profile{attempt}')}", url])
+        if proc is not None:
+            break
+    else:
+        pytest.fail(f"headless Chromium hung {BROWSER_ATTEMPTS} times ({BROWSER_TIMEOUT} s each) on {url}")
     if dom:
         assert "<body" in proc.stdout, f"Chromium dumped no DOM of {url} (exit {proc.returncode}): {proc.stderr[-800:]}"
         return proc.stdout
