@@ -37,8 +37,8 @@ from elbowsat.models.base_parameters import BaseParameters, base_parameters
 from elbowsat.models.dynamics import Dynamics
 from elbowsat.models.regressor import ElbowPaperRegressor, Regressor, SlotineLiRegressor, make_regressor
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
-from elbowsat.plant import Plant
-from elbowsat.replay import replay  # imports meshcat only when called
+from elbowsat.plants.pinocchio import PinocchioPlant as Plant
+from elbowsat.replay import replay  # the submodule, then the function under its name (meshcat when called)
 from elbowsat.saturation import saturate
 from elbowsat.sim import Scenario, default_scenario, load_scenario
 from elbowsat.sim.result import SimulationResult, load_result

@@ -80,8 +80,8 @@ FIGURE_SAMPLES = 20_000
 
 def draw_figures(result: Any, out: Path) -> list[Path]:
     """Figs 2–6 of ``result`` into ``out``, drawn from every m-th sample past :data:`FIGURE_SAMPLES`."""
-    from elbowsat.plotting import save_figures
     from elbowsat.sim.result import SimulationResult
+    from elbowsat.viz.plotting import save_figures
 
     stride = -(-result.steps // FIGURE_SAMPLES)
     if stride > 1:  # a view, not a copy: matplotlib would hold several copies of every point
@@ -157,7 +157,7 @@ def compare_command(args: argparse.Namespace) -> int:
         interrupted = stop() or any(row.get("interrupted") for row in result.rows)
         runs = result.results()
         if runs and not args.no_figures and not interrupted:
-            from elbowsat.plotting import save_comparison_figures
+            from elbowsat.viz.plotting import save_comparison_figures
 
             try:
                 figures = [out / path.name for path in save_comparison_figures(runs, folder.path)]

@@ -16,7 +16,7 @@ def replay_command(args: argparse.Namespace) -> int:
     import signal
     import warnings
 
-    from elbowsat.replay import replay
+    from elbowsat.viz.replay import replay
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("ignore")
