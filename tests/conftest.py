@@ -7,6 +7,7 @@ Pinocchio-based code is checked against.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,6 +20,19 @@ import elbowsat
 #: Table 1: θ = (θ1, θ2, θ3, θ4, θ5); θ1–θ3 in kg·m², θ4 and θ5 in kg·m (ERRATA 4).
 THETA_TABLE1 = np.array([0.42, 0.08, 0.12, 0.70, 0.20])
 #: Gravity of Section 4 in m/s².
+TESTS = Path(__file__).resolve().parent
+
+
+def child_env(**extra: str) -> dict[str, str]:
+    """The environment of a process a test starts: this checkout and ``tests/`` first on the path, Agg plots."""
+    env = os.environ.copy()
+    root = str(Path(elbowsat.__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join([root, str(TESTS), *filter(None, [env.get("PYTHONPATH")])])
+    env["MPLBACKEND"] = "Agg"
+    env.update(extra)
+    return env
+
+
 G = 9.81
 
 ROBOT_NAMES = ("planar_elbow", "ur5", "panda")

@@ -9,26 +9,14 @@ workers import). :class:`DaskProcesses` stops what it started (SIGTERM, then SIG
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-import elbowsat
+from conftest import child_env
 
 DASK = str(Path(sys.executable).with_name("dask"))
-TESTS = Path(__file__).resolve().parent
-
-
-def process_env(**extra: str) -> dict[str, str]:
-    """The environment of a process started by a test: this checkout and ``tests/`` first on the path."""
-    env = os.environ.copy()
-    root = str(Path(elbowsat.__file__).resolve().parent.parent)
-    env["PYTHONPATH"] = os.pathsep.join([root, str(TESTS), *filter(None, [env.get("PYTHONPATH")])])
-    env["MPLBACKEND"] = "Agg"
-    env.update(extra)
-    return env
 
 
 def stop(process: subprocess.Popen[bytes]) -> None:
@@ -53,7 +41,7 @@ class DaskProcesses:
     def __init__(self, folder: Path, **env: str) -> None:
         folder.mkdir(parents=True, exist_ok=True)
         self.folder, self.file = folder, folder / "scheduler.json"
-        self.env = process_env(**env)
+        self.env = child_env(**env)
         self.logs = [(folder / "scheduler.log").open("wb"), (folder / "worker.log").open("wb")]
         self.scheduler = self._start(
             ["scheduler", "--host", "127.0.0.1", "--port", "0", "--scheduler-file", str(self.file)], 0

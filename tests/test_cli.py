@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import CONTINUOUS_ELBOW_URDF
+from conftest import CONTINUOUS_ELBOW_URDF, child_env
 
 import elbowsat
 from elbowsat.cli import main
@@ -53,20 +53,11 @@ DIVERGING_TOML = 'controller = "literal"\nduration = 2.0\n[trajectory]\ntd = 0.4
 # --- helpers ---------------------------------------------------------------------------------
 
 
-def _env() -> dict[str, str]:
-    """The environment of a child process that imports the same elbowsat as this one."""
-    env = os.environ.copy()
-    root = str(Path(elbowsat.__file__).resolve().parent.parent)
-    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
-    env["MPLBACKEND"] = "Agg"
-    return env
-
-
 def _run_process(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "elbowsat", *args],
         cwd=cwd,
-        env=_env(),
+        env=child_env(),
         capture_output=True,
         text=True,
         timeout=300,

@@ -17,13 +17,13 @@ import io
 import itertools
 import json
 import math
-import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 import pytest
+from conftest import child_env
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -190,13 +190,6 @@ def test_urdf_variants_never_crash(name, locked, limit):
     OUTCOMES.append(code)
 
 
-def _env() -> dict[str, str]:
-    env = os.environ.copy()
-    env["PYTHONPATH"] = str(Path(elbowsat.__file__).resolve().parent.parent)
-    env["MPLBACKEND"] = "Agg"
-    return env
-
-
 WORST = {
     "binary": b"\x89PNG\r\n\x1a\n\x00\xff\xfe" + bytes(range(256)),
     "nested_arrays": b"a = " + b"[" * 100_000 + b"]" * 100_000 + b"\n",
@@ -224,7 +217,7 @@ def test_the_worst_inputs_as_real_processes(tmp_path):
             [sys.executable, "-m", "elbowsat", "simulate", str(path), "--no-figures", "--out", str(tmp_path / name)],
             capture_output=True,
             text=True,
-            env=_env(),
+            env=child_env(),
             timeout=120,
         )
         assert proc.returncode == 2, (name, proc.stderr)

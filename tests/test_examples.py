@@ -2,22 +2,15 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from conftest import child_env
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
-
-
-def _env() -> dict[str, str]:
-    env = os.environ.copy()
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH", "")) if p)
-    env["MPLBACKEND"] = "Agg"
-    return env
 
 
 def test_examples_are_found() -> None:
@@ -33,7 +26,7 @@ def test_example_runs(script: Path, tmp_path: Path) -> None:
     completed = subprocess.run(
         [sys.executable, str(script), "--out", str(out)],
         cwd=work,
-        env=_env(),
+        env=child_env(),
         capture_output=True,
         text=True,
         timeout=300,

@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import child_env
 
 import elbowsat
 from elbowsat.cli import main
@@ -32,19 +33,11 @@ DATA_FILES = {"metrics.json", "run.npz", "scenario.json"}
 FIGURES = {"fig2_positions.png", "fig3_velocities.png", "fig4_controls.png", "fig5_estimates.png", "fig6_r_eta.png"}
 
 
-def _env() -> dict[str, str]:
-    env = os.environ.copy()
-    root = str(Path(elbowsat.__file__).resolve().parent.parent)
-    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
-    env["MPLBACKEND"] = "Agg"
-    return env
-
-
 def _popen(args: list[str], cwd: Path, **kwargs: object) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "elbowsat", *args],
         cwd=cwd,
-        env=_env(),
+        env=child_env(),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

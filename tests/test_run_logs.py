@@ -10,6 +10,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from conftest import child_env
 
 import elbowsat
 from elbowsat import simulation
@@ -160,13 +161,4 @@ def test_compare_is_reachable_after_a_plain_import():
     code = (
         "import sys, elbowsat; f = elbowsat.compare.compare; assert callable(f); assert 'matplotlib' not in sys.modules"
     )
-    subprocess.run([sys.executable, "-c", code], check=True, env=_env())
-
-
-def _env() -> dict[str, str]:
-    import os
-    from pathlib import Path
-
-    env = os.environ.copy()
-    env["PYTHONPATH"] = str(Path(elbowsat.__file__).resolve().parent.parent)
-    return env
+    subprocess.run([sys.executable, "-c", code], check=True, env=child_env())

@@ -20,18 +20,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import child_env
 
 import elbowsat
 
 LONG = "duration = 120.0\n"
-
-
-def _env() -> dict[str, str]:
-    env = os.environ.copy()
-    root = str(Path(elbowsat.__file__).resolve().parent.parent)
-    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
-    env["MPLBACKEND"] = "Agg"
-    return env
 
 
 def _staging(parent: Path, name: str) -> list[Path]:
@@ -43,7 +36,7 @@ def _start_and_signal(args: list[str], cwd: Path, out: Path, signum: int, settle
     proc = subprocess.Popen(
         [sys.executable, "-m", "elbowsat", *args],
         cwd=cwd,
-        env=_env(),
+        env=child_env(),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

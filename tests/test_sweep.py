@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import child_env
 
 import elbowsat
 from elbowsat.cli import main
@@ -42,14 +43,6 @@ SWEEP = {
         "trajectory.qf": {"uniform": [[0.5, 1.5], [1.0, 2.0]]},
     },
 }
-
-
-def _env() -> dict[str, str]:
-    env = os.environ.copy()
-    root = str(Path(elbowsat.__file__).resolve().parent.parent)
-    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
-    env["MPLBACKEND"] = "Agg"
-    return env
 
 
 def _without_wall(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -228,7 +221,7 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path)
             time.sleep(0.01)
 
     def run_until(rows: int, sig: int, kill_worker: bool = False) -> int:
-        process = subprocess.Popen(command, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        process = subprocess.Popen(command, env=child_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         wait_for(process, rows)
         if kill_worker:  # the pool breaks; the jobs in flight are rerun alone, and the sweep goes on
             os.kill(pool_worker(process.pid), signal.SIGKILL)
@@ -250,7 +243,7 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path)
     last = (out / RESULTS_FILE).read_text().splitlines()[-1]
     with (out / RESULTS_FILE).open("a") as handle:
         handle.write(last[: len(last) // 2])
-    done = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=300)
+    done = subprocess.run(command, env=child_env(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["reused"] == second and summary["this_run"]["computed"] == total - second

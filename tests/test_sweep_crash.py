@@ -18,7 +18,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from dask_processes import DaskProcesses, process_env
+from conftest import child_env
+from dask_processes import DaskProcesses
 from sweep_helpers import CRASH_PAYLOAD
 
 from elbowsat.cli import main
@@ -108,7 +109,7 @@ def test_a_scheduler_lost_mid_run_ends_the_sweep_and_a_new_one_computes_only_the
     command = [sys.executable, "-m", "elbowsat", "sweep", str(sweep), "--out", str(out), "--no-figures"]
     process = subprocess.Popen(
         [*command, "--scheduler", first.address],
-        env=process_env(),
+        env=child_env(),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -131,7 +132,7 @@ def test_a_scheduler_lost_mid_run_ends_the_sweep_and_a_new_one_computes_only_the
 
     second = cluster("second")
     done = subprocess.run(
-        [*command, "--scheduler", second.address], env=process_env(), capture_output=True, text=True, timeout=120
+        [*command, "--scheduler", second.address], env=child_env(), capture_output=True, text=True, timeout=120
     )
     assert done.returncode == 0, done.stderr
     summary = json.loads((out / "summary.json").read_text())
