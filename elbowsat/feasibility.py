@@ -130,7 +130,7 @@ def assess(
         dt: Sampling step of the path in s (the control period; coarser past 100 000 samples).
         armature: Rotor inertia J_a reflected at each joint in kg·m², scalar or shape (nv,).
         friction: τ_f(q̇) in N·m, shape (nv,), the friction the joints resist with
-            (:func:`~elbowsat.plants.pinocchio.friction_torque`); None for none.
+            (:meth:`elbowsat.plants.Plant.friction`); None for none.
     """
     inertia = np.broadcast_to(np.asarray(armature, dtype=float), (model.nv,))
     data = model.createData()

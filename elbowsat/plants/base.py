@@ -27,12 +27,19 @@ from elbowsat.models.inertial import with_payload
 from elbowsat.models.robots import Robot
 from elbowsat.plants.sensor import Sensor
 
-__all__ = ["DEFAULT_COULOMB_WIDTH", "Plant", "PlantStep"]
+__all__ = ["DEFAULT_COULOMB_WIDTH", "Plant", "PlantStep", "friction_torque"]
 
 #: Velocity scale v_s of the smooth Coulomb model tanh(q̇ / v_s), in rad/s (or m/s).
 DEFAULT_COULOMB_WIDTH = 0.02
 #: Periods whose disturbance :meth:`Plant.drawing_ahead` draws at once.
 DRAW_BLOCK = 1024
+
+
+def friction_torque(
+    v: NDArray[np.float64], viscous: NDArray[np.float64], coulomb: NDArray[np.float64], width: float
+) -> NDArray[np.float64]:
+    r"""τ_f = b q̇ + f_c tanh(q̇ / v_s), in N·m, shape (nv,) — the friction the joints resist with."""
+    return viscous * v + coulomb * np.tanh(v / width)
 
 
 class PlantStep(NamedTuple):
@@ -143,6 +150,14 @@ class Plant(ABC):
     def has_friction(self) -> bool:
         """Whether any joint has viscous or Coulomb friction."""
         return bool(np.any(self.viscous_friction > 0) or np.any(self.coulomb_friction > 0))
+
+    def friction(self, v: NDArray[np.float64]) -> NDArray[np.float64]:
+        """τ_f(q̇) = b q̇ + f_c tanh(q̇ / v_s) of this plant's joints, in N·m, shape (nv,).
+
+        The smooth model the Pinocchio engine integrates (MuJoCo's ``frictionloss`` is close to it);
+        what the joints resist with at velocity ``v`` (rad/s, shape (nv,)).
+        """
+        return friction_torque(v, self.viscous_friction, self.coulomb_friction, self.coulomb_width)
 
     def step(self, q: NDArray[np.float64], v: NDArray[np.float64], u_cmd: NDArray[np.float64], dt: float) -> PlantStep:
         """Apply ``u_cmd`` for ``dt`` seconds from (q, v) and return the new state.

@@ -26,16 +26,9 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from elbowsat.controllers.kernels import resolve_kernel
-from elbowsat.plants.base import Plant
+from elbowsat.plants.base import Plant, friction_torque
 
 __all__ = ["PinocchioPlant", "friction_torque"]
-
-
-def friction_torque(
-    v: NDArray[np.float64], viscous: NDArray[np.float64], coulomb: NDArray[np.float64], width: float
-) -> NDArray[np.float64]:
-    r"""τ_f = b q̇ + f_c tanh(q̇ / v_s), in N·m, shape (nv,) — the friction the joints resist with."""
-    return viscous * v + coulomb * np.tanh(v / width)
 
 
 class PinocchioPlant(Plant):
@@ -151,7 +144,7 @@ class PinocchioPlant(Plant):
         x0[n:] = v
         for i, c in enumerate((half, half, h, 0.0)):
             q_i, v_i, a_i = qva[i]
-            torque = tau - self._friction_torque(v_i) if self._friction else tau
+            torque = tau - self.friction(v_i) if self._friction else tau
             a_i[:] = pin.aba(model, data, q_i, v_i, torque)
             if c:  # the next stage: x + c k_i
                 np.multiply(k[i], c, out=work)
@@ -197,15 +190,11 @@ class PinocchioPlant(Plant):
         half = 0.5 * h
         for i, c in ((0, half), (1, half), (2, h)):
             q_i, v_i, _ = qva[i]
-            torque = tau - self._friction_torque(v_i) if friction else tau
+            torque = tau - self.friction(v_i) if friction else tau
             kernel._stage(rows, i, pin.aba(model, data, q_i, v_i, torque), c)
         q_i, v_i, _ = qva[3]
-        torque = tau - self._friction_torque(v_i) if friction else tau
+        torque = tau - self.friction(v_i) if friction else tau
         n = self._n
         out = np.empty(2 * n)
         kernel._finish(rows, pin.aba(model, data, q_i, v_i, torque), h / 6.0, out)
         return out[:n], out[n:]
-
-    def _friction_torque(self, v: NDArray[np.float64]) -> NDArray[np.float64]:
-        """τ_f(v) of this plant's joints (:func:`friction_torque`)."""
-        return friction_torque(v, self.viscous_friction, self.coulomb_friction, self.coulomb_width)

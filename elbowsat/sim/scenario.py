@@ -33,7 +33,6 @@ from elbowsat.models.regressor import Regressor
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.plants import Plant, build_plant
 from elbowsat.plants.factory import check_realism
-from elbowsat.plants.pinocchio import friction_torque
 from elbowsat.sim.result import DEFAULT_SETTLE_TOLERANCE, SimulationResult
 from elbowsat.sim.schema import TABLES, TOP, check_keys, check_type, parse_toml
 from elbowsat.sim.simulation import simulate
@@ -307,12 +306,6 @@ class Scenario:
         """
         plant = setup.plant
         capacity = np.asarray(plant.input_scaling) * np.asarray(plant.torque_limit)
-        friction = None
-        if plant.has_friction:
-
-            def friction(v: np.ndarray) -> np.ndarray:
-                return friction_torque(v, plant.viscous_friction, plant.coulomb_friction, plant.coulomb_width)
-
         return assess(
             plant.model,
             capacity,
@@ -321,7 +314,7 @@ class Scenario:
             self.duration,
             self.dt,
             armature=plant.armature,
-            friction=friction,
+            friction=plant.friction if plant.has_friction else None,
         )
 
 
