@@ -33,6 +33,53 @@ def child_env(**extra: str) -> dict[str, str]:
     return env
 
 
+#: The distributions whose versions decide a run's numbers, named in pytest's header.
+NUMERIC_STACK = ("pin", "crocoddyl", "numpy", "scipy", "numba", "llvmlite", "mujoco", "example-robot-data", "eigenpy")
+
+
+def pytest_report_header(config: pytest.Config) -> list[str]:
+    """The resolved versions, before the tests: the numeric stack, and under ``CI`` every distribution."""
+    from importlib import metadata
+
+    versions = {dist.metadata["Name"].lower(): dist.version for dist in metadata.distributions()}
+    stack = ", ".join(f"{name} {versions.get(name, 'absent')}" for name in NUMERIC_STACK)
+    lines = [f"elbowsat numeric stack: {stack}"]
+    if os.environ.get("CI"):
+        lines.append("installed: " + " ".join(f"{name}=={version}" for name, version in sorted(versions.items())))
+    return lines
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark ``browser`` and ``slow`` every test that renders in headless Chromium.
+
+    Such a test asks for the ``browser`` fixture, directly or through another fixture; the screenshots
+    they share take about 50 s to render.
+    """
+    for item in items:
+        if "browser" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.browser)
+            item.add_marker(pytest.mark.slow)
+
+
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    """A test marked ``mpc`` needs Crocoddyl matching Pinocchio: a skip with the reason, or a failure in CI.
+
+    ``import_crocoddyl`` decides (Crocoddyl's forward dynamics against ``pin.aba``). With
+    ``ELBOWSAT_REQUIRE_MPC=1`` (set by ``.ci/run``'s first stage, whose ``[test]`` install brings the
+    mpc stack) a missing or mismatched stack fails the test instead of skipping it.
+    """
+    if item.get_closest_marker("mpc") is None:
+        return
+    from elbowsat.controllers.ocp import crocoddyl_problem
+
+    problem = crocoddyl_problem()
+    if problem is None:
+        return
+    if os.environ.get("ELBOWSAT_REQUIRE_MPC") == "1":
+        pytest.fail(f"{problem}, but ELBOWSAT_REQUIRE_MPC=1 requires the mpc stack")
+    pytest.skip(problem)
+
+
 G = 9.81
 
 ROBOT_NAMES = ("planar_elbow", "ur5", "panda")

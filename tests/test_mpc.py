@@ -1,16 +1,20 @@
 """mpc, mpc-oracle and optimal (Crocoddyl): bad input, the box, tracking, warm start, failed solves, the optimum.
 
-The closed-loop tests need a Crocoddyl that matches the installed Pinocchio (``import_crocoddyl``
-checks it by comparing Crocoddyl's forward dynamics with ``pin.aba``); where it does not, they are
-skipped with that one-line reason. The bad-input tests run everywhere.
+The closed-loop tests are marked ``mpc``: they need a Crocoddyl that matches the installed Pinocchio
+(``import_crocoddyl`` checks it by comparing Crocoddyl's forward dynamics with ``pin.aba``), as the
+mpc extra's Pinocchio 3 stack gives. Where it does not, conftest skips them with that one-line
+reason, or fails them under ``ELBOWSAT_REQUIRE_MPC=1`` (CI's first stage). The bad-input tests run
+everywhere, on the newest Pinocchio too.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+import types
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import elbowsat
@@ -24,13 +28,6 @@ from elbowsat.exceptions import InvalidGainError, MissingExtraError, ScenarioErr
 LIMIT = np.array([13.0, 4.0])
 #: Section 4's move in t_d = 0.5 s (the bounds bind), cut short.
 BINDING = {"duration": 1.0, "trajectory": {"td": 0.5}}
-
-
-def _crocoddyl_or_skip() -> None:
-    try:
-        ocp.import_crocoddyl()
-    except MissingExtraError as exc:
-        pytest.skip(str(exc))
 
 
 @pytest.fixture
@@ -70,12 +67,47 @@ def test_compare_leaves_them_out_of_its_default_list_without_crocoddyl(no_crocod
     assert parse_controllers("proposed,mpc") == ["proposed", "mpc"]  # named, it runs (and fails in its row)
 
 
-def test_a_crocoddyl_for_another_pinocchio_is_refused(monkeypatch):
-    pytest.importorskip("crocoddyl")
+def test_a_crocoddyl_for_another_pinocchio_is_refused_with_the_command_of_a_working_stack(monkeypatch):
+    """A Crocoddyl whose dynamics disagree with pin.aba (as 3.2 with pin 4 does): one line, the mpc extra's install."""
+    fake = types.ModuleType("crocoddyl")
+    fake.__version__ = "3.2.1"  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "crocoddyl", fake)
     monkeypatch.setattr(ocp, "_CHECKED", [])
-    monkeypatch.setattr(ocp, "_matches_pinocchio", lambda module: False)
-    with pytest.raises(MissingExtraError, match=r"another Pinocchio .* pip install 'pin<4'"):
+    monkeypatch.setattr(ocp, "_matches_pinocchio", lambda module: module is not fake)
+    with pytest.raises(MissingExtraError) as info:
         ocp.import_crocoddyl()
+    message = str(info.value)
+    assert "Crocoddyl 3.2.1 was built for another Pinocchio" in message and "\n" not in message
+    assert message.endswith("pip install 'elbowsat[mpc]'")
+
+
+@pytest.mark.mpc
+def test_the_installed_pair_agrees_with_pin_aba_on_every_shipped_arm():
+    """Crocoddyl's free forward dynamics against pin.aba at seeded states of the elbow, UR5 and Panda."""
+    crocoddyl = ocp.import_crocoddyl()
+    rng = np.random.default_rng(19)
+    for name in ("planar_elbow", "ur5", "panda"):
+        model = elbowsat.load_robot(name).model
+        data = model.createData()
+        state = crocoddyl.StateMultibody(model)
+        actuation = crocoddyl.ActuationModelFull(state)
+        dynamics = crocoddyl.DifferentialActionModelFreeFwdDynamics(
+            state, actuation, crocoddyl.CostModelSum(state, model.nv)
+        )
+        computed = dynamics.createData()
+        for _ in range(5):
+            q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+            v, tau = rng.uniform(-1.0, 1.0, model.nv), rng.uniform(-5.0, 5.0, model.nv)
+            dynamics.calc(computed, np.concatenate([q, v]), tau)
+            expected = pin.aba(model, data, q, v, tau)
+            # the same recursive algorithm in the same library: agreement to round-off of |a|
+            np.testing.assert_allclose(computed.xout, expected, rtol=1e-9, atol=1e-9 * (1.0 + np.abs(expected).max()))
+
+
+@pytest.mark.mpc
+def test_compare_runs_mpc_and_mpc_oracle_by_default_where_the_stack_works():
+    names, left_out = default_controllers()
+    assert {"mpc", "mpc-oracle", "optimal"} <= set(names) and not left_out
 
 
 @pytest.mark.parametrize(
@@ -131,9 +163,9 @@ def test_optimum_ratios():
 # --- closed loop (a matching Crocoddyl) -----------------------------------------------------
 
 
+@pytest.mark.mpc
 def test_mpc_respects_the_box_and_tracks_on_the_elbow():
     """Binding elbow move for 1 s: |u| ≤ ū on every sample, the bound is used, no violation, no failed solve."""
-    _crocoddyl_or_skip()
     result = elbowsat.Scenario.from_dict(BINDING, controller="mpc").run()
     metrics = result.metrics()
     assert not result.diverged
@@ -145,16 +177,16 @@ def test_mpc_respects_the_box_and_tracks_on_the_elbow():
     assert metrics["final_tracking_error"] < 0.1, metrics["final_tracking_error"]
 
 
+@pytest.mark.mpc
 def test_mpc_oracle_uses_the_true_plant():
-    _crocoddyl_or_skip()
     setup = elbowsat.Scenario.from_dict({"plant": {"payload": 0.3}}, controller="mpc-oracle").build()
     controller = setup.controller
     assert controller.dynamics is setup.plant.model
     np.testing.assert_allclose(controller.ocp.bound, setup.plant.input_scaling * LIMIT)
 
 
+@pytest.mark.mpc
 def test_the_warm_start_is_the_shifted_plan_and_saves_iterations(elbow):
-    _crocoddyl_or_skip()
     options = MPCOptions(horizon=0.1, knot=0.01, solve_rate=100.0, max_iterations=50)
     controller = MPCController(elbow, dt=0.001, torque_limit=LIMIT, options=options)
     q0, zero = np.zeros(2), np.zeros(2)
@@ -178,8 +210,8 @@ def test_the_warm_start_is_the_shifted_plan_and_saves_iterations(elbow):
     assert warm <= cold
 
 
+@pytest.mark.mpc
 def test_a_failed_solve_keeps_the_last_plan_and_is_counted(elbow, monkeypatch, tmp_path):
-    _crocoddyl_or_skip()
     scenario = elbowsat.Scenario.from_dict({**BINDING, "duration": 0.2}, controller="mpc")
     setup = scenario.build()
     solve = setup.controller.ocp.solve
@@ -200,9 +232,9 @@ def test_a_failed_solve_keeps_the_last_plan_and_is_counted(elbow, monkeypatch, t
     assert stats["solves"] == 20 and stats["failed_solves"] == 10
 
 
+@pytest.mark.mpc
 def test_the_optimum_beats_proposed_on_a_short_binding_move():
     """The offline optimum (5 ms knots, RK4, the motion and 0.5 s after it) has an RMS ≤ proposed's."""
-    _crocoddyl_or_skip()
     values = {**BINDING, "controller_options": {"knot": 0.005, "integrator": "rk4", "settle": 0.5}}
     optimum = elbowsat.Scenario.from_dict(values, controller="optimal").run().metrics()
     proposed = elbowsat.Scenario.from_dict(BINDING, controller="proposed").run().metrics()
@@ -211,8 +243,8 @@ def test_the_optimum_beats_proposed_on_a_short_binding_move():
     assert optimum["controller_statistics"]["knots"] == 200
 
 
+@pytest.mark.mpc
 def test_the_optimum_needs_the_trajectory(elbow):
-    _crocoddyl_or_skip()
     controller = OptimalController(elbow, torque_limit=LIMIT)
     with pytest.raises(ScenarioError, match="trajectory and the duration"):
         controller.update(np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))

@@ -27,8 +27,13 @@ pytest.importorskip("numba")
 
 FIXTURE = Path(__file__).parent / "data" / "kernel_reference.npz"
 KEYS = ("q", "v", "q_d", "v_d", "a_d")
-#: Torques agree within this fraction of the run's largest torque (the target: 1e-12 relative).
+#: In one process, the two kernels' torques agree within this fraction of the run's largest torque.
 RTOL = 1e-12
+#: Torques agree with the recording within this fraction of its largest torque. The recording was
+#: made by another NumPy and Pinocchio build, whose roundings θ̂ and η integrate over the replay:
+#: up to 7e-14 measured (numpy 2.3 and 2.4, pin 3.9 and 4.1, both kernels). The bound is the loop
+#: solve's own relative tolerance (``_TOLERANCE`` of adaptive_saturated.py), 1000 times above that.
+RTOL_RECORDED = 1e-10
 
 
 def _controller(name: str, kernel: str) -> AdaptiveSaturatedController:
@@ -76,7 +81,7 @@ def test_torques_match_the_recorded_run(reference, replays, name, kernel):
     expected = reference[name]["u"]
     u, states = replays[(name, kernel)]
     assert any(np.any(s.delta != 0) for s in states), "the bounds must bind in the fixture"
-    np.testing.assert_allclose(u, expected, rtol=RTOL, atol=RTOL * np.abs(expected).max())
+    np.testing.assert_allclose(u, expected, rtol=RTOL_RECORDED, atol=RTOL_RECORDED * np.abs(expected).max())
 
 
 @pytest.mark.parametrize("name", ["panda_binding", "planar_elbow_binding"])

@@ -1,19 +1,34 @@
 """The simulator against runs recorded before it was made faster (``tests/data/simulator_reference.npz``).
 
-The fixture holds every series and the counts of short runs recorded on main before issue 14's
-simulator changes (commit b959246, by ``tests/data/record_simulator_fixture.py``): the binding Panda,
-the realistic Panda (friction, armature, a quantised noisy sensor with a filtered differenced
-velocity, one period of delay), a continuous-joint elbow (nq ≠ nv) with a sensor, friction, a delay
-of two periods and ``log_every = 3``, and a run of ``literal`` that diverges. Today's runs must give
-the same numbers: to the last bit with the compiled kernels the recording used, within 1e-12 of
-each series' scale otherwise.
+The fixture holds every series and the counts of short runs recorded with the code of main before
+issue 14's simulator changes (commit b959246, by ``tests/data/record_simulator_fixture.py``): the
+binding Panda, the realistic Panda (friction, armature, a quantised noisy sensor with a filtered
+differenced velocity, one period of delay), a continuous-joint elbow (nq ≠ nv) with a sensor,
+friction, a delay of two periods and ``log_every = 3``, and a run of ``literal`` that diverges. The
+fixture also records the versions and the CPU it was made with (its ``environment`` entry).
+
+Today's runs must give the same counts exactly, and the same series within :data:`RTOL` of each
+series' scale. Another numba, LLVM, NumPy or Pinocchio build rounds differently: across the
+numba and numpy kernels and the library versions seen so far, the series differ by at most about
+1e-13 of their scale after 250 closed-loop samples (round-off grows through the loop, as the
+controller's adaptation integrates it). :data:`RTOL` leaves four orders of margin over that, and
+is still 10⁴ times below the smallest physical quantity in the runs (the 4.8e-5 rad encoder step).
+The diverging run is compared up to its divergence: the sample at which it stops, and each sample
+of its finite prefix within :data:`RTOL` of that sample's own scale (its values grow by 10¹⁹⁰ in
+seven samples, so no series-wide scale means anything there).
+
+Bit-for-bit equality is an optional check for the one recorded environment:
+``ELBOWSAT_EXACT_REFERENCE=1`` asks for it, and it runs only where :func:`environment` matches
+the fixture's (it skips, naming the difference, elsewhere). CI does not set it.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import platform
 import warnings
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +46,34 @@ EXAMPLES = Path(__file__).parent.parent / "examples"
 COUNTS = ("simulated_steps", "limit_violations", "saturated_samples", "saturated_any_samples", "diverged", "log_every")
 #: The recorded runs (see run_case).
 CASES = ("panda_binding", "realistic_panda", "continuous_elbow", "elbow_literal_diverged")
+#: Series agree within this fraction of their scale (see the module's docstring for the margin).
+RTOL = 1e-9
+#: The distributions whose builds decide the last bits of a run.
+DISTRIBUTIONS = ("numpy", "scipy", "pin", "numba", "llvmlite", "eigenpy")
+
+
+def environment() -> dict[str, str]:
+    """What decides the last bits of a run: Python, the numeric libraries' versions, the CPU, the kernel."""
+    versions = {}
+    for name in DISTRIBUTIONS:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "absent"
+    try:
+        from llvmlite import binding
+
+        cpu = str(binding.get_host_cpu_name())
+    except ImportError:
+        cpu = platform.processor() or "unknown"
+    compiled = os.environ.get("ELBOWSAT_KERNEL", "auto") != "numpy" and elbowsat.controllers.kernels.numba_available()
+    return {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpu": cpu,
+        "kernel": "numba" if compiled else "numpy",
+        **versions,
+    }
 
 
 def _shortened(scenario: Scenario, samples: int) -> Scenario:
@@ -83,20 +126,51 @@ def reference() -> dict[str, np.ndarray]:
         return {key: archive[key] for key in archive.files}
 
 
+def _assert_close(name: str, series: str, now: np.ndarray, recorded: np.ndarray, diverged: bool) -> None:
+    """``now`` within :data:`RTOL` of ``recorded``'s scale: the series' own, or each sample's in a diverging run."""
+    assert now.shape == recorded.shape, (name, series, now.shape, recorded.shape)
+    error = np.abs(now.astype(float) - recorded.astype(float)).reshape(len(recorded), -1)
+    magnitude = np.abs(recorded.astype(float)).reshape(len(recorded), -1)
+    if diverged:  # the finite prefix, sample by sample: the scale grows by orders of magnitude per sample
+        scale = np.maximum.accumulate(magnitude.max(axis=1))[:, None]
+    else:
+        scale = np.full((len(recorded), 1), magnitude.max())
+    bound = RTOL * np.maximum(scale, 1e-300)
+    worst = int(np.argmax((error / bound).max(axis=1)))
+    assert np.all(error <= bound), (name, series, f"sample {worst}", float(error[worst].max()), float(bound[worst, 0]))
+
+
 @pytest.mark.parametrize("name", CASES)
 def test_run_is_the_recorded_one(name: str, reference: dict[str, np.ndarray], tmp_path: Path) -> None:
     result = run_case(name, tmp_path)
     recorded_meta = json.loads(str(reference[f"{name}/meta"]))
+    # the counts, and for the diverging run the sample at which it stops, exactly
     assert {key: result.meta[key] for key in COUNTS} == {key: recorded_meta[key] for key in COUNTS}
     assert result.meta["divergence_reason"] == recorded_meta["divergence_reason"]
     names = sorted(key.split("/", 1)[1] for key in reference if key.startswith(f"{name}/") and key != f"{name}/meta")
     assert names == sorted(result.series)
-    exact = os.environ.get("ELBOWSAT_KERNEL", "auto") != "numpy" and elbowsat.controllers.kernels.numba_available()
     for series in names:
-        recorded, now = reference[f"{name}/{series}"], result.series[series]
-        assert now.shape == recorded.shape, series
-        if exact:  # the kernels of the recording: the same numbers to the last bit
-            assert np.array_equal(now, recorded), (series, np.abs(now - recorded).max())
-        else:
-            scale = max(float(np.abs(recorded).max()), 1e-300)
-            assert np.abs(now - recorded).max() <= 1e-12 * scale, series
+        recorded, now = reference[f"{name}/{series}"], np.asarray(result.series[series])
+        assert np.isfinite(recorded).all() and np.isfinite(now).all(), series  # a stopped run keeps its finite prefix
+        _assert_close(name, series, now, recorded, bool(recorded_meta["diverged"]))
+
+
+def test_runs_are_the_recorded_ones_to_the_bit(reference: dict[str, np.ndarray], tmp_path: Path) -> None:
+    """Optional (``ELBOWSAT_EXACT_REFERENCE=1``): in the fixture's own environment, the same bits."""
+    if os.environ.get("ELBOWSAT_EXACT_REFERENCE") != "1":
+        pytest.skip("bit-for-bit only on request: ELBOWSAT_EXACT_REFERENCE=1, in the fixture's environment")
+    recorded_environment = json.loads(str(reference["environment"]))
+    differ = {k: (v, recorded_environment.get(k)) for k, v in environment().items() if recorded_environment.get(k) != v}
+    if differ:
+        pytest.skip(f"not the fixture's environment (now, recorded): {differ}")
+    for name in CASES:
+        result = run_case(name, tmp_path)
+        for key in (k for k in reference if k.startswith(f"{name}/") and k != f"{name}/meta"):
+            series = key.split("/", 1)[1]
+            assert np.array_equal(np.asarray(result.series[series]), reference[key]), (name, series)
+
+
+def test_the_fixture_records_its_environment(reference: dict[str, np.ndarray]) -> None:
+    recorded = json.loads(str(reference["environment"]))
+    assert set(recorded) == set(environment()), "re-record with tests/data/record_simulator_fixture.py"
+    assert str(reference["commit"]) == "b959246"

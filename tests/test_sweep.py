@@ -193,6 +193,7 @@ def test_failing_jobs_become_rows_and_do_not_stop_the_sweep(tmp_path: Path) -> N
     assert all("timeout of 1e-06 s" in (o.error or "") for o in outcomes if o.row["status"] == "timeout")
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path) -> None:
     """Stop a real CLI process with SIGINT; kill its rerun's pool worker (SIGKILL, found in /proc), which
     the sweep survives, then stop that rerun with SIGTERM; cut the last row in half; then rerun to the end."""

@@ -62,6 +62,7 @@ def _check_crashed_rows(sweep: Path, out: Path) -> None:
     assert summary["failed"] == 1 and summary["done"] == 3 and summary["missing"] == 0
 
 
+@pytest.mark.slow
 def test_a_job_that_kills_its_pool_worker_is_a_crashed_row_and_the_sweep_goes_on(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -87,6 +88,7 @@ def cluster(tmp_path: Path) -> Any:
         processes.close()
 
 
+@pytest.mark.slow
 def test_a_job_that_kills_its_dask_worker_is_a_crashed_row(tmp_path: Path, cluster: Any) -> None:
     """The scheduler gives up on a task after its first worker death (``allowed-failures = 0``)."""
     dask = cluster("dask", DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0")
@@ -95,6 +97,7 @@ def test_a_job_that_kills_its_dask_worker_is_a_crashed_row(tmp_path: Path, clust
     _check_crashed_rows(sweep, out)
 
 
+@pytest.mark.slow
 def test_a_scheduler_lost_mid_run_ends_the_sweep_and_a_new_one_computes_only_the_missing_jobs(
     tmp_path: Path, cluster: Any
 ) -> None:

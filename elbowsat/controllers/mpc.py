@@ -45,7 +45,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import broadcast, gain_values
-from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem, true_plant
+from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem
+from elbowsat.controllers.true_plant import true_dynamics
 from elbowsat.exceptions import InvalidGainError
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.robots import Robot
@@ -328,12 +329,13 @@ class MPCOracleController(MPCController):
     @classmethod
     def for_plant(cls, plant: Plant, *, dt: float = 0.001, options: MPCOptions | None = None) -> MPCOracleController:
         """The MPC of ``plant``: its true model, its Ψ and its bounds."""
-        return cls(plant.robot, dt=dt, torque_limit=plant.torque_limit, options=options, **true_plant(cls.name, plant))
+        true = true_dynamics(cls.name, plant)
+        return cls(plant.robot, dt=dt, torque_limit=plant.torque_limit, options=options, **true)
 
     @classmethod
     def _settings(cls, robot: Robot, options: dict[str, Any], plant: Plant | None) -> dict[str, Any]:
         """:class:`MPCOptions` with the plant's true model and Ψ."""
-        return {"options": MPCOptions(**options), **true_plant(cls.name, plant)}
+        return {"options": MPCOptions(**options), **true_dynamics(cls.name, plant)}
 
     def describe(self) -> dict[str, Any]:
         """Options; the model is the plant's."""

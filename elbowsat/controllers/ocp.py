@@ -27,17 +27,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from types import ModuleType
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
 from elbowsat.controllers.gains import gain_values
-from elbowsat.exceptions import InvalidGainError, MissingExtraError, ScenarioError
-
-if TYPE_CHECKING:
-    from elbowsat.plants.base import Plant
+from elbowsat.exceptions import InvalidGainError, MissingExtraError
 
 __all__ = [
     "INTEGRATORS",
@@ -46,7 +43,6 @@ __all__ = [
     "TrackingProblem",
     "crocoddyl_problem",
     "import_crocoddyl",
-    "true_plant",
 ]
 
 #: Integrators of the knots: name → Crocoddyl's integrated action model.
@@ -79,8 +75,8 @@ def import_crocoddyl() -> ModuleType:
     if not _matches_pinocchio(crocoddyl):
         raise MissingExtraError(
             f"Crocoddyl {getattr(crocoddyl, '__version__', '?')} was built for another Pinocchio than the"
-            f" installed pin {pin.__version__} (its dynamics disagree with pin.aba): install a matching pair,"
-            " e.g. pip install 'pin<4' 'elbowsat[mpc]'"
+            f" installed pin {pin.__version__} (its dynamics disagree with pin.aba): install the Pinocchio 3"
+            " stack that the mpc extra pins, pip install 'elbowsat[mpc]'"
         )
     _CHECKED.append(crocoddyl)
     return crocoddyl
@@ -316,18 +312,3 @@ class TrackingProblem:
             if j < n:
                 us[j] = plan.us[k]
         return xs, us
-
-
-def true_plant(name: str, plant: Plant | None) -> dict[str, Any]:
-    """The keywords that give a reference controller (``mpc-oracle``, ``optimal``) the true plant.
-
-    Args:
-        name: The controller's name, for the message.
-        plant: The true plant: its model (payload included) and its Ψ are what the reference knows.
-
-    Raises:
-        ScenarioError: If there is no plant to read.
-    """
-    if plant is None:
-        raise ScenarioError(f"{name} needs the true plant: build it from a scenario or with for_plant()")
-    return {"dynamics_model": plant.model, "input_scaling": plant.input_scaling}

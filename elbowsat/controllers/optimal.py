@@ -45,7 +45,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import broadcast, gain_values
-from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem, true_plant
+from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem
+from elbowsat.controllers.true_plant import true_dynamics
 from elbowsat.exceptions import InvalidGainError, ScenarioError
 from elbowsat.models.robots import Robot
 
@@ -153,12 +154,13 @@ class OptimalController(Controller):
     @classmethod
     def for_plant(cls, plant: Plant, *, dt: float = 0.001, options: OptimalOptions | None = None) -> OptimalController:
         """The optimum of ``plant``: its true model, its Ψ and its bounds."""
-        return cls(plant.robot, dt=dt, torque_limit=plant.torque_limit, options=options, **true_plant(cls.name, plant))
+        true = true_dynamics(cls.name, plant)
+        return cls(plant.robot, dt=dt, torque_limit=plant.torque_limit, options=options, **true)
 
     @classmethod
     def _settings(cls, robot: Robot, options: dict[str, Any], plant: Plant | None) -> dict[str, Any]:
         """:class:`OptimalOptions` with the plant's true model and Ψ."""
-        return {"options": OptimalOptions(**options), **true_plant(cls.name, plant)}
+        return {"options": OptimalOptions(**options), **true_dynamics(cls.name, plant)}
 
     @classmethod
     def missing_extra(cls) -> str | None:

@@ -14,7 +14,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from elbowsat.controllers.computed_torque import ComputedTorqueController
-from elbowsat.exceptions import ScenarioError
+from elbowsat.controllers.true_plant import read_true_plant
 from elbowsat.models.robots import Robot
 
 if TYPE_CHECKING:
@@ -36,25 +36,21 @@ class OracleController(ComputedTorqueController):
     @classmethod
     def for_plant(cls, plant: Plant, *, dt: float = 0.001, omega_n: float | None = None) -> OracleController:
         """The oracle of ``plant``: its true model (payload included), its Ψ and its bounds."""
+        true = read_true_plant(cls.name, plant)
         return cls(
             plant.robot,
             dt=dt,
-            torque_limit=plant.torque_limit,
+            torque_limit=true.torque_limit,
             omega_n=omega_n,
-            inverse_model=plant.model,
-            input_scaling=plant.input_scaling,
+            inverse_model=true.model,
+            input_scaling=true.input_scaling,
         )
 
     @classmethod
     def _settings(cls, robot: Robot, options: dict[str, Any], plant: Plant | None) -> dict[str, Any]:
         """``omega_n``, with the plant's true model and Ψ."""
-        if plant is None:
-            raise ScenarioError("the oracle needs the true plant: build it from a scenario or with for_plant()")
-        return {
-            "omega_n": options.get("omega_n"),
-            "inverse_model": plant.model,
-            "input_scaling": plant.input_scaling,
-        }
+        true = read_true_plant(cls.name, plant)
+        return {"omega_n": options.get("omega_n"), "inverse_model": true.model, "input_scaling": true.input_scaling}
 
     def describe(self) -> dict[str, Any]:
         """ω_n, K_p, K_d; the model is the plant's."""

@@ -4,8 +4,10 @@ Usage (from the repository root, on the commit whose runs are the reference)::
 
     PYTHONPATH=. python tests/data/record_simulator_fixture.py [COMMIT]   # COMMIT: outside a git checkout
 
-The file in the repository was recorded on commit b959246 (main before issue 14's simulator
-changes), with the compiled (numba) controller kernel.
+The file in the repository was recorded with the code of commit b959246 (main before issue 14's
+simulator changes), with the compiled (numba) controller kernel; its ``environment`` entry names the
+versions and the CPU (see ``test_simulator_reference.environment``). To record on an older commit,
+copy this script, ``tests/test_simulator_reference.py`` and ``tests/conftest.py`` into its checkout.
 """
 
 from __future__ import annotations
@@ -19,13 +21,13 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from test_simulator_reference import CASES, COUNTS, FIXTURE, run_case
+from test_simulator_reference import CASES, COUNTS, FIXTURE, environment, run_case
 
 
 def main() -> None:
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     commit = commit or (sys.argv[1] if len(sys.argv) > 1 else "unknown")
-    arrays: dict[str, np.ndarray] = {"commit": np.array(commit)}
+    arrays: dict[str, np.ndarray] = {"commit": np.array(commit), "environment": np.array(json.dumps(environment()))}
     with tempfile.TemporaryDirectory() as folder:
         for name in CASES:
             result = run_case(name, Path(folder))
@@ -34,7 +36,7 @@ def main() -> None:
             arrays.update({f"{name}/{key}": np.asarray(value) for key, value in result.series.items()})
             print(name, result.steps, "rows", result.status)
     np.savez_compressed(FIXTURE, **arrays)
-    print("wrote", FIXTURE, "on commit", commit)
+    print("wrote", FIXTURE, "on commit", commit, "in", environment())
 
 
 if __name__ == "__main__":
