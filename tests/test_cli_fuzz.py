@@ -54,6 +54,20 @@ URDF_VARIANTS = {
     "truncated": ELBOW_URDF[: len(ELBOW_URDF) // 2],
     "not_xml": "this is not a robot\n",
     "empty": "",
+    # issue 21: trees that are not trees, and numbers Pinocchio's parser replaces with a default
+    "cycle": ELBOW_URDF.replace(
+        "</robot>",
+        '<joint name="loop" type="revolute"><parent link="link2"/><child link="base_link"/><axis xyz="0 0 1"/>'
+        '<limit effort="1" lower="-1" upper="1" velocity="1"/></joint></robot>',
+    ),
+    "two_parents": ELBOW_URDF.replace(
+        "</robot>",
+        '<link name="x"/><joint name="j2" type="fixed"><parent link="x"/><child link="link2"/></joint></robot>',
+    ),
+    "missing_child": ELBOW_URDF.replace('<child link="link2"/>', '<child link="nowhere"/>'),
+    "nan_inertial_origin": ELBOW_URDF.replace('<origin xyz="0.3 0 0"', '<origin xyz="nan 0 0"', 1),
+    "huge_inertia": ELBOW_URDF.replace('iyy="0.05"', 'iyy="1e400"', 1),
+    "unreadable_inertial": ELBOW_URDF.replace('<origin xyz="0.3 0 0"', '<origin xyz="0.3 0 abc"', 1),
 }
 
 NUMBERS = st.sampled_from([0, -1, 1, 2, 0.5, 1e-9, 1e12, 1e308, -1e308, math.inf, -math.inf, math.nan, 2**70])

@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._validation import as_vector, format_choices, readonly
 from elbowsat.exceptions import RobotError, UnknownRobotError
+from elbowsat.models.urdf_check import check_parsed_masses, check_urdf_text
 
 __all__ = ["ROBOTS", "Robot", "RobotSpec", "example_robot_data_dir", "load_robot", "robots_dir"]
 
@@ -238,12 +239,18 @@ def load_robot(
         locked = tuple(locked_joints or ())
         tip = tip_frame
 
+    tree = check_urdf_text(urdf_path)  # before Pinocchio: a cycle would crash its parser
     model = _parse_urdf(urdf_path)
+    if tree is not None:
+        check_parsed_masses(model, tree, urdf_path)
     _check_fixed_base(model, urdf_path)
     _check_mimic(urdf_path, locked)
     _check_inertias(model, urdf_path)
     _check_limits(model, urdf_path)
     if locked:
+        twice = sorted({n for n in locked if locked.count(n) > 1})
+        if twice:
+            raise RobotError(f"locked_joints names {twice} more than once: name each joint once")
         unknown = [n for n in locked if not model.existJointName(n)]
         if unknown:
             joints = list(model.names)[1:]
