@@ -6,15 +6,35 @@ import signal
 import threading
 from types import FrameType, TracebackType
 
-__all__ = ["StopOnSignal"]
+__all__ = ["AbortRequested", "PeriodInterrupted", "StopOnSignal"]
+
+
+class PeriodInterrupted(KeyboardInterrupt):
+    """A stop request seen inside one control period (a long sub-step loop): the period is dropped.
+
+    The simulator ends the run there, marked interrupted, with the samples completed before it.
+    """
+
+
+class AbortRequested(KeyboardInterrupt):
+    """A second SIGINT or SIGTERM: the command stops at once and saves nothing.
+
+    Attributes:
+        signum: The signal's number (the exit status is 128 + it).
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
 
 
 class StopOnSignal:
     """While active, SIGINT and SIGTERM set :attr:`signum` instead of killing the process.
 
     Call the object (``stop()``) to ask whether a stop was requested: the simulator asks it
-    before every sample. A second signal raises :class:`KeyboardInterrupt`, which aborts the
-    command without saving (a way out of a long save). The previous handlers come back on exit.
+    before every sample, and the plant inside a long period. A second signal raises
+    :class:`AbortRequested`, which aborts the command without saving (a way out of a long save).
+    The previous handlers come back on exit.
     Outside the main thread it does nothing (Python delivers signals to the main thread only).
     """
 
@@ -39,7 +59,7 @@ class StopOnSignal:
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         if self.signum is not None:
-            raise KeyboardInterrupt
+            raise AbortRequested(signum)
         self.signum = signum
 
     def __enter__(self) -> StopOnSignal:

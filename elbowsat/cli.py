@@ -40,9 +40,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f"cannot write {exc.filename}: " if exc.filename else ""
         print(f"elbowsat: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("elbowsat: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # a second signal (AbortRequested), or Ctrl-C outside a run
+        signum = getattr(exc, "signum", 2)
+        print("elbowsat: interrupted: nothing more was saved", file=sys.stderr)
+        return 128 + int(signum)
 
 
 def _warn_one_line(message: Warning | str, category: type[Warning], *args: Any, **kwargs: Any) -> None:

@@ -121,7 +121,7 @@ def test_friction_and_delay_slow_the_move_but_the_log_uses_the_truth():
         ({"viscous_friction": -0.1}, "plant.viscous_friction must be ≥ 0"),
         ({"coulomb_friction": [1.0, -1.0]}, "plant.coulomb_friction must be ≥ 0"),
         ({"armature": -1.0}, "plant.armature must be ≥ 0"),
-        ({"delay": -1}, "plant.delay must be ≥ 0"),
+        ({"delay": -1}, "plant.delay must be between 0 and"),
         ({"engine": "bullet"}, "unknown plant.engine 'bullet': choose one of 'pinocchio', 'mujoco'"),
         ({"coulomb_width": 0.0}, "plant.coulomb_width must be positive"),
     ],

@@ -111,18 +111,18 @@ def check_urdf_text(path: Path) -> UrdfTree | None:
         joints.add(name)
         for element in joint.iter():
             _finite_or_raise(path, element, f"joint {name!r}")
-        ends = {}
+        ends: dict[str, str] = {}
         for end in ("parent", "child"):
             tag = joint.find(end)
-            link = tag.get("link") if tag is not None else None
-            if link is None:
+            target = tag.get("link") if tag is not None else None
+            if target is None:
                 raise RobotError(f"{path.name}: joint {name!r} has no <{end} link=...>; add it")
-            if link not in links:
+            if target not in links:
                 raise RobotError(
-                    f"{path.name}: joint {name!r} names the {end} link {link!r}, which does not exist;"
+                    f"{path.name}: joint {name!r} names the {end} link {target!r}, which does not exist;"
                     " fix the joint or add the link"
                 )
-            ends[end] = link
+            ends[end] = target
         child = ends["child"]
         if child in parent:
             raise RobotError(
@@ -144,16 +144,17 @@ def check_urdf_text(path: Path) -> UrdfTree | None:
             f"{path.name}: joint {cycle!r} closes a kinematic cycle (every link has a parent); a URDF is a tree,"
             " remove the joint"
         )
-    for link in links:  # with one root and one parent per link, a link the root does not reach is in a cycle
+    for name in links:  # with one root and one parent per link, a link the root does not reach is in a cycle
         seen: set[str] = set()
-        while link in parent:
-            if link in seen:
+        link_name = name
+        while link_name in parent:
+            if link_name in seen:
                 raise RobotError(
-                    f"{path.name}: joint {_cycle(parent, link)!r} closes a kinematic cycle; a URDF is a tree,"
+                    f"{path.name}: joint {_cycle(parent, link_name)!r} closes a kinematic cycle; a URDF is a tree,"
                     " remove the joint"
                 )
-            seen.add(link)
-            link = parent[link][2]
+            seen.add(link_name)
+            link_name = parent[link_name][2]
     return UrdfTree(root=roots[0], parent=parent, masses=links)
 
 

@@ -13,8 +13,10 @@ input scaling Ψ and the disturbance draw — happens here, identically for ever
 
 from __future__ import annotations
 
+import math
+import warnings
 from abc import ABC, abstractmethod
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from typing import Any, ClassVar, NamedTuple
 
@@ -22,17 +24,26 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._validation import as_vector, readonly
-from elbowsat.exceptions import InvalidGainError
+from elbowsat.exceptions import ElbowsatWarning, InvalidGainError, ResourceError
 from elbowsat.models.inertial import with_payload
 from elbowsat.models.robots import Robot
 from elbowsat.plants.sensor import Sensor
 
-__all__ = ["DEFAULT_COULOMB_WIDTH", "Plant", "PlantStep", "friction_torque"]
+__all__ = ["DEFAULT_COULOMB_WIDTH", "MAX_DELAY", "MAX_SUBSTEPS", "Plant", "PlantStep", "friction_torque"]
 
 #: Velocity scale v_s of the smooth Coulomb model tanh(q̇ / v_s), in rad/s (or m/s).
 DEFAULT_COULOMB_WIDTH = 0.02
 #: Periods whose disturbance :meth:`Plant.drawing_ahead` draws at once.
 DRAW_BLOCK = 1024
+#: Most integration sub-steps in one control period: ``substeps``, and what friction's stiffness asks for
+#: (a run that needs more at q0 is refused before it starts; later periods are held to it).
+MAX_SUBSTEPS = 100_000
+#: Longest delay line, in control periods (``plant.delay``).
+MAX_DELAY = 100_000
+#: Sub-steps of a whole run above which :meth:`Plant.check_cost` says what the run will cost.
+COSTLY_SUBSTEPS = 1_000_000
+#: Sub-steps between two looks at the stop request inside one period (a stop does not wait for the period).
+STOP_CHECK_EVERY = 256
 
 
 def friction_torque(
@@ -121,15 +132,17 @@ class Plant(ABC):
             raise InvalidGainError(f"disturbance must be a non-negative bound in N·m, got {disturbance}")
         if not (np.isfinite(payload) and payload >= 0):
             raise InvalidGainError(f"payload must be a non-negative mass in kg, got {payload}")
-        if int(substeps) < 1:
-            raise InvalidGainError(f"substeps must be at least 1, got {substeps}")
+        if int(substeps) < 1 or int(substeps) > MAX_SUBSTEPS:
+            raise InvalidGainError(f"substeps must be between 1 and {MAX_SUBSTEPS}, got {substeps}")
         self.viscous_friction = _non_negative(viscous_friction, nv, "viscous_friction", "N·m·s/rad")
         self.coulomb_friction = _non_negative(coulomb_friction, nv, "coulomb_friction", "N·m")
         self.armature = _non_negative(armature, nv, "armature", "kg·m²")
         if not (np.isfinite(coulomb_width) and coulomb_width > 0):
             raise InvalidGainError(f"coulomb_width must be a positive velocity in rad/s, got {coulomb_width}")
-        if isinstance(delay, bool) or int(delay) != delay or delay < 0:
-            raise InvalidGainError(f"delay must be a whole number of control periods ≥ 0, got {delay}")
+        if isinstance(delay, bool) or int(delay) != delay or delay < 0 or delay > MAX_DELAY:
+            raise InvalidGainError(
+                f"delay must be a whole number of control periods between 0 and {MAX_DELAY}, got {delay}"
+            )
         self.coulomb_width = float(coulomb_width)
         self.delay = int(delay)
         self._lower = readonly(-self.torque_limit)
@@ -145,6 +158,56 @@ class Plant(ABC):
         self._block: NDArray[np.float64] | None = None  # disturbances drawn ahead (drawing_ahead)
         self._block_next = 0
         self._block_state: Mapping[str, Any] | None = None
+        #: Asked every :data:`STOP_CHECK_EVERY` sub-steps of a long period (the simulator sets it for its run);
+        #: true raises :class:`~elbowsat._signals.PeriodInterrupted` and the period is dropped.
+        self.stop: Callable[[], bool] | None = None
+
+    def substeps_needed(self, q: NDArray[np.float64], dt: float) -> float:
+        """Integration sub-steps the period from ``q`` needs, before :data:`MAX_SUBSTEPS` holds it (may be inf)."""
+        return float(self.substeps)
+
+    def seconds_per_substep(self, q: NDArray[np.float64], dt: float, substeps: int) -> float | None:
+        """Wall time of one integration sub-step from ``q``, in s, measured on a few; None if not measured."""
+        return None
+
+    def check_cost(self, q: NDArray[np.float64], dt: float, samples: int = 1) -> int:
+        """Refuse, before a run, a period from ``q`` that needs more than :data:`MAX_SUBSTEPS` sub-steps.
+
+        A run of ``samples`` periods that integrates more than :data:`COSTLY_SUBSTEPS` sub-steps in all
+        is announced with a warning that says their number and the time they should take.
+
+        Returns:
+            The sub-steps of that period.
+
+        Raises:
+            ResourceError: Naming ``coulomb_width`` and the width that would fit.
+        """
+        need = self.substeps_needed(q, dt)
+        if need <= MAX_SUBSTEPS:
+            substeps = max(int(need), 1)
+            total = substeps * samples
+            if substeps > self.substeps and total > COSTLY_SUBSTEPS:
+                per = self.seconds_per_substep(q, dt, substeps)
+                when = f", about {per * total:.0f} s of wall time" if per is not None else ""
+                warnings.warn(
+                    f"friction makes the plant stiff: coulomb_width = {self.coulomb_width:g} rad/s needs {substeps}"
+                    f" RK4 sub-steps per control period, {total:.3g} for the run{when} (the sub-steps grow as"
+                    " 1/coulomb_width)",
+                    ElbowsatWarning,
+                    stacklevel=3,
+                )
+            return substeps
+        width = self.coulomb_width * need / MAX_SUBSTEPS if math.isfinite(need) else math.inf
+        hint = (
+            f"plant.coulomb_width = {width:.2g} rad/s or more"
+            if math.isfinite(width)
+            else "a wider plant.coulomb_width"
+        )
+        raise ResourceError(
+            f"friction makes the plant stiff: coulomb_width = {self.coulomb_width:g} rad/s needs"
+            f" {need:.3g} RK4 sub-steps per control period at q0, above the limit of {MAX_SUBSTEPS}: set {hint},"
+            " or lower plant.coulomb_friction"
+        )
 
     @property
     def has_friction(self) -> bool:

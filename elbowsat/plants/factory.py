@@ -10,7 +10,7 @@ import numpy as np
 from elbowsat._validation import format_choices
 from elbowsat.exceptions import InvalidGainError, ScenarioError, ShapeError
 from elbowsat.models.robots import Robot
-from elbowsat.plants.base import DEFAULT_COULOMB_WIDTH, Plant
+from elbowsat.plants.base import DEFAULT_COULOMB_WIDTH, MAX_DELAY, MAX_SUBSTEPS, Plant
 from elbowsat.plants.mujoco import MujocoPlant
 from elbowsat.plants.pinocchio import PinocchioPlant
 from elbowsat.plants.sensor import VELOCITY_MODES, Sensor, check_cutoff
@@ -42,8 +42,12 @@ def check_realism(plant: Mapping[str, Any], sensor: Mapping[str, Any], dt: float
     width = plant.get("coulomb_width", DEFAULT_COULOMB_WIDTH)
     if not width > 0:
         raise ScenarioError(f"plant.coulomb_width must be positive (rad/s), got {width}")
-    if plant.get("delay", 0) < 0:
-        raise ScenarioError(f"plant.delay must be ≥ 0 whole control periods, got {plant['delay']}")
+    if not 0 <= plant.get("delay", 0) <= MAX_DELAY:
+        raise ScenarioError(
+            f"plant.delay must be between 0 and {MAX_DELAY} whole control periods, got {plant['delay']}"
+        )
+    if not 1 <= plant.get("substeps", 1) <= MAX_SUBSTEPS:
+        raise ScenarioError(f"plant.substeps must be between 1 and {MAX_SUBSTEPS}, got {plant['substeps']}")
     for key in ("position_resolution", "position_noise", "velocity_noise", "velocity_cutoff"):
         if sensor.get(key, 0.0) < 0:
             raise ScenarioError(f"sensor.{key} must be ≥ 0, got {sensor[key]}")

@@ -19,14 +19,16 @@ Armature J_a goes into Pinocchio's ``model.armature``, which ABA and CRBA add to
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from elbowsat._signals import PeriodInterrupted
 from elbowsat.controllers.kernels import resolve_kernel
-from elbowsat.plants.base import Plant, friction_torque
+from elbowsat.plants.base import MAX_SUBSTEPS, STOP_CHECK_EVERY, Plant, friction_torque
 
 __all__ = ["PinocchioPlant", "friction_torque"]
 
@@ -84,11 +86,33 @@ class PinocchioPlant(Plant):
         M = np.linalg.solve(L, np.diag(self._slope))  # L⁻¹ B^½; its Gram matrix has D⁻¹B's eigenvalues
         return float(np.linalg.eigvalsh(M.T @ M)[-1])
 
+    def substeps_needed(self, q: NDArray[np.float64], dt: float) -> float:
+        """RK4 sub-steps that keep h λ_max((D + diag J_a)⁻¹ B) ≤ 1, at least ``substeps`` (inf on overflow)."""
+        if not self._friction:
+            return float(self.substeps)
+        with np.errstate(over="ignore", invalid="ignore"):
+            need = dt * self.friction_rate(q)
+        return max(float(self.substeps), math.ceil(need) if math.isfinite(need) else math.inf)
+
+    def seconds_per_substep(self, q: NDArray[np.float64], dt: float, substeps: int) -> float | None:
+        """Wall time of one RK4 sub-step from rest at ``q``, in s (the median of eight)."""
+        zero = np.zeros(self.model.nv)
+        times = []
+        for _ in range(8):
+            tic = time.perf_counter()
+            self._rk4_period(q, zero, zero, dt / substeps)
+            times.append(time.perf_counter() - tic)
+        return float(np.median(times))
+
     def substeps_for(self, q: NDArray[np.float64], dt: float) -> int:
-        """RK4 sub-steps per period: ``substeps``, or more so that h λ_max((D + diag J_a)⁻¹ B) ≤ 1."""
+        """RK4 sub-steps per period: ``substeps``, or more so that h λ_max((D + diag J_a)⁻¹ B) ≤ 1.
+
+        Held to :data:`~elbowsat.plants.base.MAX_SUBSTEPS` (a run that needs more at q0 is refused by
+        :meth:`check_cost` before it starts).
+        """
         if not self._friction:
             return self.substeps
-        return max(self.substeps, math.ceil(dt * self.friction_rate(q)))
+        return int(min(self.substeps_needed(q, dt), MAX_SUBSTEPS))
 
     def _advance(
         self, q: NDArray[np.float64], v: NDArray[np.float64], tau: NDArray[np.float64], dt: float
@@ -98,7 +122,14 @@ class PinocchioPlant(Plant):
         if substeps == 1:
             return rk4(q, v, tau, dt)
         h = dt / substeps
-        for _ in range(substeps):
+        stop = self.stop
+        if stop is None or substeps <= STOP_CHECK_EVERY:
+            for _ in range(substeps):
+                q, v = rk4(q, v, tau, h)
+            return q, v
+        for i in range(substeps):  # a long period: a stop request does not wait for its end
+            if i % STOP_CHECK_EVERY == 0 and stop():
+                raise PeriodInterrupted
             q, v = rk4(q, v, tau, h)
         return q, v
 

@@ -37,7 +37,7 @@ def simulate_command(args: argparse.Namespace) -> int:
         result.save(folder.path)
         write_json(folder.path / "scenario.json", result.meta["scenario"])
         complete = not result.meta.get("interrupted")
-        figures = [] if args.no_figures or not complete or stop() else draw_figures(result, folder.path)
+        figures = [] if args.no_figures or not complete else draw_figures(result, folder.path)
         figures = [out / path.name for path in figures]
         folder.commit()
     metrics = result.metrics()

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from elbowsat._signals import AbortRequested
 from elbowsat._validation import as_vector
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.sliding import sliding_errors
@@ -201,6 +202,7 @@ def simulate(
     sensor.reset(dt)
     delay_line = DelayLine(plant.delay, model.nv)
     controller.prepare(trajectory, duration)
+    plant.check_cost(q, dt, total)  # a period that would not end (friction's stiffness) is refused here
 
     nq, nv = model.nq, model.nv
     n_theta = int(controller.state.theta_hat.size)
@@ -249,6 +251,7 @@ def simulate(
     pending = False  # buf[·][j] holds a complete sample that is not committed yet
     chunk_start = chunk_end = 0  # the reference is sampled in advance on [chunk_start, chunk_end)
     refs = Reference(qd_log, vd_log, ad_log)
+    plant.stop = stop  # asked inside a long period too
     with np.errstate(over="ignore", invalid="ignore"), plant.drawing_ahead():  # a diverging law overflows early
         try:
             for k in range(total):
@@ -298,8 +301,12 @@ def simulate(
                         break
                 if progress is not None and (k + 1) % every == 0:
                     progress(k + 1, total)
-        except KeyboardInterrupt:
+        except AbortRequested:  # a second signal: the command saves nothing
+            raise
+        except KeyboardInterrupt:  # Ctrl-C without a handler, or a stop seen inside a period
             interrupted = True
+        finally:
+            plant.stop = None
         if pending:
             j += 1
         _derived_rows(buf, j, controller, Lambda, copy_state=ideal)

@@ -209,13 +209,18 @@ class DaskBackend(Backend):
             raise SweepError(f"--scheduler must be 'local' or an address such as tcp://HOST:8786, got {scheduler!r}")
         self._silence()  # the one-line error says it all: no reconnection tracebacks in the log
         self.address = scheduler
+        _probe_scheduler(scheduler, timeout)  # something else on the port would hang Client() past its timeout
+        failure = ""
         try:
             self.client = Client(scheduler, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
+            failure = type(exc).__name__
+        if failure:
+            _collect_quietly()  # the half-built Client's __del__ would print a TimeoutError at exit
             raise SchedulerError(
-                f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s ({type(exc).__name__}):"
+                f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s ({failure}):"
                 " start one with `dask scheduler` and give its address, or use --scheduler local"
-            ) from exc
+            )
         self.description = f"dask scheduler {scheduler}"
 
     def run(self, jobs: Iterable[Job], runs_dir: str | None) -> Iterator[JobOutcome]:  # noqa: D102
@@ -279,6 +284,57 @@ class DaskBackend(Backend):
         finally:
             for name, level in self._levels.items():
                 logging.getLogger(name).setLevel(level)
+
+
+def _collect_quietly() -> None:
+    """Collect garbage with errors of ``__del__`` methods ignored (a Client that never connected)."""
+    import gc
+    import sys
+
+    hook = sys.unraisablehook
+    sys.unraisablehook = lambda unraisable: None
+    try:
+        gc.collect()
+    finally:
+        sys.unraisablehook = hook
+
+
+def _probe_scheduler(address: str, timeout: float) -> None:
+    """Ask ``address`` who it is, in ``timeout`` seconds at most: a Dask scheduler answers ``{"type": "Scheduler"}``.
+
+    ``Client(address, timeout=...)`` waits past its timeout when the port answers without speaking
+    Dask's protocol (an HTTP server, say); this probe, one connection and one ``identity`` message
+    under one deadline, never does.
+
+    Raises:
+        SchedulerError: If nothing answers in time, or what answers is not a Dask scheduler.
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def identity() -> Any:
+        comm = await connect(address, timeout=timeout)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    try:
+        reply = asyncio.run(asyncio.wait_for(identity(), timeout))
+    except (OSError, TimeoutError, asyncio.TimeoutError, ValueError, TypeError) as exc:
+        raise SchedulerError(
+            f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({type(exc).__name__}): start one"
+            " with `dask scheduler` and give its address, or use --scheduler local"
+        ) from None
+    except Exception as exc:  # a peer that speaks another protocol: its bytes do not decode
+        reply = exc
+    if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
+        raise SchedulerError(
+            f"{address} answered, but not as a Dask scheduler: give the address `dask scheduler` prints"
+            " (tcp://HOST:8786), or use --scheduler local"
+        )
 
 
 def make_backend(scheduler: str | None = None, workers: int | None = None) -> Backend:
