@@ -30,6 +30,8 @@ __all__ = ["DEFAULT_NATURAL_FREQUENCY", "ComputedTorqueController"]
 
 #: Default natural frequency ω_n of the error dynamics of computed torque, in rad/s.
 DEFAULT_NATURAL_FREQUENCY = 10.0
+#: Largest ω_n in rad/s: K_p = ω_n² and the torques it makes stay finite numbers.
+MAX_NATURAL_FREQUENCY = 1e100
 
 
 class ComputedTorqueController(Controller):
@@ -68,6 +70,8 @@ class ComputedTorqueController(Controller):
             value = float(gain_values(value, name, scalar=True))
             if not (np.isfinite(value) and value > 0):
                 raise InvalidGainError(f"{name} must be positive, got {value}")
+        if not float(omega_n) <= MAX_NATURAL_FREQUENCY:  # K_p = ω_n² must be a finite number
+            raise InvalidGainError(f"omega_n must be at most {MAX_NATURAL_FREQUENCY:g} rad/s, got {float(omega_n):.3g}")
         self.omega_n = float(omega_n)
         self.Kp, self.Kd = self.omega_n**2, 2.0 * self.omega_n  # [1/s²], [1/s]
         self.nominal_scale = float(nominal_scale)

@@ -12,7 +12,10 @@ from elbowsat._validation import as_vector
 from elbowsat.exceptions import TrajectoryError
 from elbowsat.trajectories.base import Reference, Trajectory
 
-__all__ = ["PointToPoint"]
+__all__ = ["MIN_DURATION", "PointToPoint"]
+
+#: Shortest motion t_d in s: the reference's acceleration, ∝ 1/t_d², stays a finite number.
+MIN_DURATION = 1e-6
 
 
 class PointToPoint(Trajectory):
@@ -33,8 +36,10 @@ class PointToPoint(Trajectory):
         self.model = model
         self.q0 = as_vector(q0, model.nq, "q0")
         self.qf = as_vector(qf, model.nq, "qf")
-        if not (np.isfinite(td) and td > 0):
-            raise TrajectoryError(f"td must be a positive duration in s, got {td}")
+        if not (np.isfinite(td) and td >= MIN_DURATION):
+            raise TrajectoryError(
+                f"td must be a positive duration of at least {MIN_DURATION:g} s (q̈_d grows as 1/t_d²), got {td:.3g}"
+            )
         self.td = float(td)
         self.delta = np.asarray(pin.difference(model, self.q0, self.qf))  # [rad], shape (nv,)
 
