@@ -228,6 +228,46 @@ def load_result(path: str | os.PathLike[str]) -> SimulationResult:
     lengths = {array.shape[0] if array.ndim else -1 for array in series.values()}
     if not isinstance(meta, dict) or "t" not in series or len(lengths) != 1 or -1 in lengths:
         raise RunFileError(f"{target} is corrupt: its series are missing or of unequal lengths; rerun the simulation")
+    check_meta(meta, str(target))
     for array in series.values():
         array.setflags(write=False)
     return SimulationResult(series=series, meta=meta)
+
+
+#: Keys of a run's metadata that readers use, and the types they must have (``str`` or None allowed).
+_META_TEXT = ("robot", "controller", "urdf_path")
+
+
+def check_meta(meta: dict[str, Any], where: str) -> None:
+    """Validate a run's metadata as input: its scenario with the scenario's own schema, the names it gives.
+
+    A run folder may come from anywhere (copied, edited by hand): what replay and comparisons read from
+    it is checked here, so that a bad value is one line, not a traceback.
+
+    Args:
+        meta: The metadata (``run.npz``'s ``meta``, or ``comparison.json``).
+        where: The file it was read from, for the message.
+
+    Raises:
+        RunFileError: Naming the key, its value and the fix.
+    """
+    from elbowsat.exceptions import ScenarioError
+    from elbowsat.sim.scenario import Scenario
+
+    for key in _META_TEXT:
+        if meta.get(key) is not None and not isinstance(meta[key], str):
+            raise RunFileError(
+                f"{where}: metadata key {key!r} must be a string, got {meta[key]!r}; rerun the simulation"
+            )
+    names = meta.get("joint_names")
+    if names is not None and not (isinstance(names, list) and all(isinstance(n, str) for n in names)):
+        raise RunFileError(f"{where}: metadata key 'joint_names' must be a list of strings; rerun the simulation")
+    scenario = meta.get("scenario")
+    if scenario is None:
+        return
+    if not isinstance(scenario, dict):
+        raise RunFileError(f"{where}: metadata key 'scenario' must be a table, got {scenario!r}; rerun the simulation")
+    try:
+        Scenario.from_dict(scenario)
+    except ScenarioError as exc:
+        raise RunFileError(f"{where}: its scenario is not valid ({exc}); rerun the simulation") from None

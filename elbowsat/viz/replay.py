@@ -35,8 +35,9 @@ from typing import TYPE_CHECKING, Any, NamedTuple, overload
 import pinocchio as pin
 
 from elbowsat.exceptions import ElbowsatError, ReplayError, RunFileError
+from elbowsat.io import output_file
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
-from elbowsat.sim.result import RUN_FILE, SimulationResult, load_result
+from elbowsat.sim.result import RUN_FILE, SimulationResult, check_meta, load_result
 from elbowsat.viz import meshes as mesh_files
 from elbowsat.viz.scene import FPS, draw, make_actor, node_name
 from elbowsat.viz.server import LOOPBACK, Server, start_server, stop_server
@@ -208,8 +209,11 @@ def _page_path(html: str | os.PathLike[str]) -> Path:
     path = Path(html).expanduser()
     if path.is_dir():
         raise ReplayError(f"--html {path} is a folder: give the path of the page to write, e.g. {path / 'replay.html'}")
+    path = output_file(path)  # a link's target; a device or a FIFO is refused
     if not path.parent.is_dir():
         raise ReplayError(f"cannot write {path}: the folder {path.parent} does not exist; create it first")
+    if not os.access(path.parent, os.W_OK | os.X_OK):
+        raise ReplayError(f"cannot write {path}: the folder {path.parent} is read-only; chmod u+w it or choose another")
     return path
 
 
@@ -260,17 +264,28 @@ def _comparison(folder: Path) -> tuple[str, list[_Run]]:
     """The successful runs of a comparison folder, in the order of ``comparison.json``."""
     from elbowsat.compare import COMPARISON_FILE
 
+    where = folder / COMPARISON_FILE
     try:
-        content = json.loads((folder / COMPARISON_FILE).read_text(encoding="utf-8"))
-        names = [str(row["controller"]) for row in content["controllers"] if "error" not in row]
+        content = json.loads(where.read_text(encoding="utf-8"))
+        names = [row["controller"] for row in content["controllers"] if "error" not in row]
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ReplayError(f"cannot read {folder / COMPARISON_FILE}: {exc}") from exc
-    found = [name for name in names if (folder / name).is_dir()]
+        raise ReplayError(f"cannot read {where}: {exc}") from exc
+    for name in names:  # a run of the comparison is a folder inside it, never ../elsewhere
+        if not (isinstance(name, str) and name not in ("", ".", "..") and Path(name).name == name):
+            raise ReplayError(
+                f"{where} names the run {name!r}, which is not a folder inside {folder}: a comparison's runs are"
+                " its own subfolders; rerun `elbowsat compare`"
+            )
+    try:
+        check_meta({"scenario": content.get("scenario")}, str(where))
+    except RunFileError as exc:
+        raise ReplayError(str(exc)) from None
+    found = [name for name in names if (folder / name).is_dir() and not (folder / name).is_symlink()]
     runs = [_Run(node_name(name), name, _load(folder / name / RUN_FILE), folder / name) for name in found]
     if not runs:
         raise ReplayError(f"{folder} holds no successful run to replay (see its {COMPARISON_FILE})")
-    robot = Path(str(content.get("scenario", {}).get("robot", "robot"))).stem
-    return f"{robot} comparison ({', '.join(names)})", runs
+    robot = Path(str((content.get("scenario") or {}).get("robot", "robot"))).stem
+    return f"{robot} comparison ({', '.join(found)})", runs
 
 
 def _load(run_file: Path) -> SimulationResult:
