@@ -184,8 +184,10 @@ def _robots(args: argparse.Namespace) -> int:
 
 def _bench(args: argparse.Namespace) -> int:
     from elbowsat import bench
-    from elbowsat.io import write_json
+    from elbowsat.io import output_file, write_json
 
+    if args.json is not None:
+        output_file(args.json)  # a device or a folder is refused before the benchmark, not after
     robots = tuple(args.robot) if args.robot else ("planar_elbow", "ur5", "panda")
     report: Callable[[str], None] = lambda text: print(text, file=sys.stderr)  # noqa: E731
     binding = True if args.binding else (False if args.default_only else None)

@@ -8,6 +8,7 @@ renamed into place at the end, so that the target holds one complete run or noth
 from __future__ import annotations
 
 import errno
+import glob
 import json
 import os
 import shutil
@@ -19,7 +20,7 @@ from typing import IO, Any
 
 from elbowsat.exceptions import OutputError
 
-__all__ = ["RunFolder", "atomic_write", "write_json"]
+__all__ = ["RunFolder", "atomic_write", "output_file", "write_json"]
 
 
 def _umask() -> int:
@@ -28,23 +29,50 @@ def _umask() -> int:
     return umask
 
 
+def output_file(path: str | os.PathLike[str]) -> Path:
+    """The file an output path writes: a symlink resolved to its target, which must be a regular file or nothing.
+
+    Every output file of elbowsat goes through here (by :func:`atomic_write`), and a command checks
+    its paths with it before any work: a device, a folder, a FIFO or a socket is never replaced.
+
+    Raises:
+        OutputError: If the path (or a link's target) exists and is not a regular file.
+    """
+    given = Path(path)
+    target = Path(os.path.realpath(given)) if given.is_symlink() else given
+    if target.exists() and not target.is_file():
+        kind = "a folder" if target.is_dir() else "not a regular file (a device, a FIFO or a socket)"
+        through = f" (the target of the link {given})" if target != given else ""
+        raise OutputError(
+            f"output path {target}{through} is {kind}: elbowsat writes only over a regular file; choose another path"
+        )
+    return target
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> Path:
     """Write ``path`` through ``write(file)`` into a temporary file, then rename it into place.
+
+    A symlink is written through (its target is replaced); a path that is not a regular file is
+    refused (:func:`output_file`).
 
     Args:
         path: Destination.
         write: Callable that writes the content to the binary file object it receives.
 
     Returns:
-        The destination path.
+        The destination path (a link's target).
 
     Raises:
-        OSError: On a write error (a full disk, for instance), with ``filename`` the destination,
+        OutputError: If the path exists and is not a regular file.
+        OSError: On a write error (a full disk, a read-only folder), with ``filename`` the destination,
             not the temporary file.
     """
-    target = Path(path)
+    target = output_file(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as exc:  # a read-only folder: name the target, not a temporary name
+        raise OSError(exc.errno, exc.strerror or str(exc), str(target)) from None
     os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
     try:
         with os.fdopen(fd, "wb") as handle:
@@ -74,16 +102,53 @@ OUTPUT_MARKERS = ("metrics.json", "run.npz", "comparison.json")
 
 
 def _check_replaceable(target: Path) -> None:
-    """Refuse to replace the current folder, one of its parents, or a folder that is not an output."""
-    here = Path.cwd().resolve()
-    resolved = target.resolve()
-    if resolved == here or resolved in here.parents:
-        raise OutputError(f"--overwrite would replace {target}, which holds the current folder: choose another --out")
+    """Refuse to replace a folder that is not an output (the current folder is refused before)."""
     if any(target.iterdir()) and not any((target / name).exists() for name in OUTPUT_MARKERS):
         raise OutputError(
             f"--overwrite refuses to replace {target}: it holds no {', '.join(OUTPUT_MARKERS)}, so it is not an"
             " elbowsat run or comparison; remove it yourself or choose another --out"
         )
+
+
+def _refuse_the_current_folder(target: Path, given: Path) -> None:
+    """Refuse, before any work, an output folder that is the current folder or holds it (``.``, ``""``, ``..``).
+
+    A run is built beside its folder and renamed into place; the current folder cannot be renamed over.
+    """
+    here = Path.cwd().resolve()
+    resolved = target.resolve()
+    if resolved == here or resolved in here.parents:
+        raise OutputError(
+            f"--out {given} holds the current folder (or is it): a run is renamed into place, so"
+            " --out must name a folder to create (or to replace with --overwrite), e.g. --out run1"
+        )
+
+
+def remove_stale(parent: Path, name: str) -> list[Path]:
+    """Remove ``.NAME.PID.*.partial`` and ``.old`` folders in ``parent`` whose process ``PID`` is dead.
+
+    A run killed by SIGKILL (or a power loss) leaves its temporary folder; the next run into the
+    same parent removes it. A folder of a live process, or one named without a pid (by an older
+    elbowsat), is left alone: remove that one by hand.
+
+    Returns:
+        The folders removed.
+    """
+    removed = []
+    for path in parent.glob(f".{glob.escape(name)}.*"):
+        pid = path.name[len(name) + 2 :].split(".", 1)[0]
+        if not (path.name.endswith((".partial", ".old")) and pid.isdigit() and path.is_dir()):
+            continue
+        try:
+            os.kill(int(pid), 0)
+            continue  # alive (or another user's): not ours to remove
+        except ProcessLookupError:
+            pass
+        except (PermissionError, OverflowError):
+            continue
+        shutil.rmtree(path, ignore_errors=True)
+        removed.append(path)
+    return removed
 
 
 class RunFolder:
@@ -111,10 +176,12 @@ class RunFolder:
     """
 
     def __init__(self, target: str | os.PathLike[str], *, overwrite: bool = False) -> None:
-        self.target = Path(target)
+        given = Path(target)
+        self.target = Path(os.path.realpath(given)) if given.is_symlink() else given  # written through the link
         self.overwrite = overwrite
         self.committed = False
         target_ = self.target
+        _refuse_the_current_folder(target_, given)
         if target_.exists() or target_.is_symlink():
             if not target_.is_dir():
                 raise OutputError(f"output path {target_} is a file, not a folder: choose another --out")
@@ -130,7 +197,9 @@ class RunFolder:
         parent = target_.absolute().parent
         try:
             parent.mkdir(parents=True, exist_ok=True)
-            self.path = Path(tempfile.mkdtemp(prefix=f".{target_.name}.", suffix=".partial", dir=parent))
+            remove_stale(parent, target_.name)
+            prefix = f".{target_.name}.{os.getpid()}."  # the pid tells a later run whether its writer is alive
+            self.path = Path(tempfile.mkdtemp(prefix=prefix, suffix=".partial", dir=parent))
         except OSError as exc:
             where = exc.filename or parent
             why = f"{where} is a file" if isinstance(exc, (FileExistsError, NotADirectoryError)) else exc.strerror
@@ -180,7 +249,8 @@ class RunFolder:
                         f"output folder {self.target} was taken by another run while this one ran: nothing of"
                         " this run was written; choose another --out, or add --overwrite"
                     ) from exc
-            aside = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", suffix=".old", dir=self.path.parent))
+            prefix = f".{self.target.name}.{os.getpid()}."
+            aside = Path(tempfile.mkdtemp(prefix=prefix, suffix=".old", dir=self.path.parent))
             try:
                 os.rename(self.target, aside)  # onto the empty folder just reserved
             except FileNotFoundError:  # another writer moved it first
