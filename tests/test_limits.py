@@ -157,12 +157,12 @@ def test_a_port_that_is_not_a_dask_scheduler_is_one_line_exit_2(tmp_path):
 
 
 SWEEPS_REFUSED = {
-    "random_n_1e12": ("[random]\nn = 1000000000000\n", "above the limit of 10,000,000"),
+    "random_n_1e12": ("[random]\nn = 1000000000000\n", "above the limit of 1,000,000"),
     "random_seed_-1": ("[random]\nn = 2\nseed = -1\n", "[random] seed must be an integer in [0, 2**63)"),
     "seeds_count_1e12": ("seeds = 1000000000000\n[random]\nn = 1\n", "above the limit"),
     "seeds_negative": ("seeds = [0, -3]\n[random]\nn = 1\n", "'seeds' must be a list of integers in [0, 2**63)"),
     "grid_product_1e12": (
-        "[random]\nn = 1000000\n[grid]\n" + '"plant.disturbance" = [' + ", ".join(f"{i}.0" for i in range(11)) + "]\n",
+        "[random]\nn = 100000\n[grid]\n" + '"plant.disturbance" = [' + ", ".join(f"{i}.0" for i in range(11)) + "]\n",
         "above the limit",
     ),
 }

@@ -187,7 +187,8 @@ def run_sweep(
         total = len(spec)
         tic = time.perf_counter()
         computed = 0
-        with ResultTable(directory, columns, analysis=spec.analysis is not None) as table:
+        jobs = {job.job_id for job in spec.jobs()}  # a damaged row's id is not one of them
+        with ResultTable(directory, columns, analysis=spec.analysis is not None, jobs=jobs) as table:
             reused = len(table.done)
             if progress is not None:
                 progress(reused, total)

@@ -64,7 +64,7 @@ __all__ = ["SWEEP_KEYS", "SweepSpec", "job_id", "load_sweep"]
 SWEEP_KEYS = ("base", "controllers", "seeds", "timeout", "grid", "random", "cases", "analysis")
 #: Scenario keys that are axes of their own (``controllers``, ``seeds``), not dotted keys.
 #: Most jobs in one sweep (its draws, its plan and its table are held in memory).
-MAX_JOBS = 10_000_000
+MAX_JOBS = 1_000_000
 #: Memory one job takes in the driver before it runs, in bytes (its draw, its row): for the estimate.
 BYTES_PER_JOB = 2048
 _AXES = {"controller": "controllers = [...]", "seed": "seeds = [...]"}

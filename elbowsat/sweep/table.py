@@ -20,22 +20,26 @@ import json
 import math
 import os
 import time
-from collections.abc import Iterator, Sequence
+import warnings
+from collections.abc import Container, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from elbowsat.exceptions import SweepError
+from elbowsat.exceptions import ElbowsatWarning, SweepError
+from elbowsat.io import atomic_write, output_file
 from elbowsat.sweep.analysis import ANALYSIS_FILE
 
 __all__ = [
     "ERRORS_FILE",
+    "REJECTED_FILE",
     "RESULTS_FILE",
     "ResultTable",
     "load_table",
     "metric_keys",
     "parse_cell",
+    "parse_line",
     "read_rows",
     "table_columns",
 ]
@@ -44,6 +48,8 @@ RESULTS_FILE = "results.csv"
 #: Seconds between two fsyncs of the table.
 FSYNC_INTERVAL = 0.25
 ERRORS_FILE = "errors.jsonl"
+#: Where the lines of results.csv that do not parse are moved on resume.
+REJECTED_FILE = "results.rejected.csv"
 #: Columns that hold text, never parsed as numbers.
 _TEXT = ("job_id", "controller", "status", "robot")
 
@@ -131,6 +137,7 @@ class ResultTable:
         directory: The sweep's folder.
         columns: The header (:func:`table_columns`).
         analysis: Also keep ``analysis.jsonl`` (a sweep with an ``analysis``).
+        jobs: The sweep's job ids; on resume, a row of another id (a damaged one) is set aside.
 
     Attributes:
         done: The job ids of the rows already in the table.
@@ -139,25 +146,21 @@ class ResultTable:
         SweepError: If an existing table has another header (another sweep or version).
     """
 
-    def __init__(self, directory: str | os.PathLike[str], columns: Sequence[str], *, analysis: bool = False) -> None:
+    def __init__(
+        self,
+        directory: str | os.PathLike[str],
+        columns: Sequence[str],
+        *,
+        analysis: bool = False,
+        jobs: Container[str] | None = None,
+    ) -> None:
         self.path = Path(directory) / RESULTS_FILE
         self.columns = list(columns)
+        self.jobs = jobs
         self.done: set[str] = set()
-        if self.path.exists():
-            size = _whole_lines(self.path)
-            if size != self.path.stat().st_size:  # a row cut short by a killed process
-                os.truncate(self.path, size)
-            with self.path.open(newline="", encoding="utf-8") as handle:
-                reader = csv.reader(handle)
-                header = next(reader, None)
-                if header is not None and header != self.columns:
-                    raise SweepError(
-                        f"{self.path} has other columns than this sweep (another version of elbowsat?):"
-                        " pass --overwrite or choose another --out"
-                    )
-                self.done = {row[0] for row in reader if row}
-                if header is None:
-                    os.truncate(self.path, 0)
+        if self.path.exists() or self.path.is_symlink():
+            output_file(self.path)  # a regular file (a link's target), never a device
+            self.done = self._resume()
         self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         self._errors = _open_journal(self.path.with_name(ERRORS_FILE))
         self._analysis = _open_journal(self.path.with_name(ANALYSIS_FILE)) if analysis else None
@@ -165,6 +168,49 @@ class ResultTable:
         if os.fstat(self._fd).st_size == 0:
             self._write(_line(self.columns))
             self.sync()
+
+    def _resume(self) -> set[str]:
+        """The job ids of the rows that parse; the table is rewritten without the others, kept aside.
+
+        A row cut short by a killed process is dropped. Any other line that is not one well-formed row
+        (damaged bytes: a NUL, an unterminated quote, a wrong number of cells, a cell that does not
+        parse), repeats a job id or names a job not in :attr:`jobs` is moved to :data:`REJECTED_FILE`,
+        named in one warning; its job is rerun.
+        """
+        size = _whole_lines(self.path)
+        if size != self.path.stat().st_size:  # a row cut short by a killed process
+            os.truncate(self.path, size)
+        with self.path.open("rb") as source:
+            lines = source.readlines()
+        if not lines:
+            return set()
+        header = parse_line(lines[0], None)
+        if header is not None and header != self.columns:
+            raise SweepError(
+                f"{self.path} has other columns than this sweep (another version of elbowsat?):"
+                " pass --overwrite or choose another --out"
+            )
+        done: dict[str, bytes] = {}
+        rejected = [] if header is not None else [lines[0]]
+        for line in lines[1:]:
+            row = parse_line(line, self.columns)
+            if row is None or row[0] in done or (self.jobs is not None and row[0] not in self.jobs):
+                rejected.append(line)
+            else:
+                done[row[0]] = line
+        if rejected:
+            aside = self.path.with_name(REJECTED_FILE)
+            with open(output_file(aside), "ab") as handle:
+                handle.writelines(line if line.endswith(b"\n") else line + b"\n" for line in rejected)
+            kept = [_line(self.columns).encode("utf-8"), *done.values()]
+            atomic_write(self.path, lambda handle: handle.writelines(kept))
+            warnings.warn(
+                f"{self.path}: {len(rejected)} line{'s' if len(rejected) != 1 else ''} did not parse as rows of this"
+                f" sweep (damaged bytes, a job twice or an unknown job); moved to {aside}, their jobs are rerun",
+                ElbowsatWarning,
+                stacklevel=3,
+            )
+        return set(done)
 
     def _write(self, text: str, fd: int | None = None) -> None:
         data = text.encode("utf-8")
@@ -214,14 +260,47 @@ class ResultTable:
         self.close()
 
 
+def parse_line(line: bytes, columns: Sequence[str] | None) -> list[str] | None:
+    """The cells of one line of the table, or None if it is not one well-formed row.
+
+    Strict: UTF-8 with no NUL byte, one CSV record with no stray quote, and with ``columns``, one
+    cell per column, a job id, a controller and a status, and every cell parsing as its column's value.
+    """
+    if b"\0" in line or not line.endswith(b"\n"):
+        return None
+    try:
+        records = list(csv.reader([line.decode("utf-8")], strict=True))
+    except (UnicodeDecodeError, csv.Error):
+        return None
+    if len(records) != 1:
+        return None
+    cells = records[0]
+    if columns is None:
+        return cells
+    if len(cells) != len(columns):
+        return None
+    try:
+        values = {column: parse_cell(column, text) for column, text in zip(columns, cells, strict=True)}
+    except (ValueError, RecursionError):  # a JSON cell that does not parse
+        return None
+    if not all(isinstance(values.get(key), str) for key in ("job_id", "controller", "status")):
+        return None
+    return cells
+
+
 def read_rows(directory: str | os.PathLike[str]) -> Iterator[dict[str, str]]:
-    """The table's rows as text, one at a time (a trailing partial line is skipped)."""
+    """The table's rows as text, one at a time; a line that is not a well-formed row is skipped."""
     path = Path(directory) / RESULTS_FILE
     if not path.exists():
         return
     with path.open("rb") as raw:
-        lines = (line.decode("utf-8") for line in raw if line.endswith(b"\n"))
-        yield from csv.DictReader(lines)
+        header = parse_line(raw.readline(), None)
+        if header is None:
+            return
+        for line in raw:
+            cells = parse_line(line, header)
+            if cells is not None:
+                yield dict(zip(header, cells, strict=True))
 
 
 def load_table(directory: str | os.PathLike[str]) -> list[dict[str, Any]]:
