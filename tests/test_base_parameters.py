@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -99,3 +101,59 @@ def test_every_base_parameter_acts_on_the_torques(robots, bases, name, rng, rand
     norms = np.linalg.norm(W, axis=0)
     weakest = norms[bases[name].columns].min() / norms.max()
     assert weakest > 1e-8, f"a base parameter has a column of relative norm {weakest:.1e}"
+
+
+# --- large models: streamed, estimated, refused (issue 21) -------------------------------------------
+
+
+def _chain_urdf(n: int) -> str:
+    """A serial chain of ``n`` revolute joints as URDF text (the 200-joint chain of issue 21)."""
+    links = "".join(
+        f'<link name="l{i}"><inertial><origin xyz="0 0 0.1"/><mass value="1"/>'
+        f'<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.005"/></inertial></link>'
+        for i in range(n + 1)
+    )
+    axes = ("0 0 1", "0 1 0", "1 0 0")
+    joints = "".join(
+        f'<joint name="j{i + 1}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+        f'<origin xyz="0 0 0.2"/><axis xyz="{axes[i % 3]}"/>'
+        f'<limit effort="1000" velocity="3" lower="-2.9" upper="2.9"/></joint>'
+        for i in range(n)
+    )
+    return f'<robot name="chain{n}">{links}{joints}</robot>'
+
+
+def test_the_streamed_reduction_is_a_valid_base(monkeypatch):
+    """Block by block (its R factor only), the reduction keeps the rank and W π = W_I T π at new states."""
+    from elbowsat.bench_scaling import serial_chain
+
+    bp_module = importlib.import_module("elbowsat.models.base_parameters")  # the package's name is the function
+    model = serial_chain(9)
+    direct = elbowsat.models.base_parameters(model)
+    monkeypatch.setattr(bp_module, "DIRECT_BYTES", 0)
+    streamed = elbowsat.models.base_parameters(model)
+    assert streamed.count == direct.count
+    rng = np.random.default_rng(3)
+    data = model.createData()
+    for _ in range(5):
+        q = pin.randomConfiguration(model)
+        W = np.array(pin.computeJointTorqueRegressor(model, data, q, rng.uniform(-2, 2, 9), rng.uniform(-2, 2, 9)))
+        pi = rng.uniform(-1, 1, W.shape[1])
+        np.testing.assert_allclose(W[:, streamed.columns] @ streamed.reduce(pi), W @ pi, atol=1e-8)
+
+
+def test_a_reduction_estimated_above_the_limit_is_refused_in_one_line(monkeypatch, tmp_path, capsys):
+    """The 200-joint chain took all 23 GB: refused before any regressor is stacked, with the estimate."""
+    from elbowsat.cli import main
+
+    bp_module = importlib.import_module("elbowsat.models.base_parameters")
+    monkeypatch.setattr(bp_module, "MAX_SECONDS", 1.0)  # the real limit, 600 s, depends on the machine's speed
+    urdf = tmp_path / "chain200.urdf"
+    urdf.write_text(_chain_urdf(200))
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(f'robot = "{urdf}"\nduration = 0.01\n')
+    assert main(["simulate", str(scenario), "--no-figures", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert "nv = 200" in err and "320,000 × 2,000 regressor" in err and "above the limit of 1 s" in err
+    assert not (tmp_path / "o").exists()

@@ -13,6 +13,9 @@ found numerically, from W stacked over a deterministic (Halton) set of states.
 
 from __future__ import annotations
 
+import math
+import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +24,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from elbowsat._validation import readonly
+from elbowsat.exceptions import ResourceError
 from elbowsat.models.configurations import configuration_from_unit, halton_points
 from elbowsat.models.inertial import standard_parameter_names
 
@@ -88,22 +92,21 @@ def base_parameters(model: pin.Model, samples: int | None = None, rtol: float = 
     """
     from threadpoolctl import threadpool_limits
 
-    data = model.createData()
     n_std = 10 * (model.njoints - 1)
     count = samples or max(40, 8 * model.nv)
-    points = halton_points(3 * model.nv, count)
-    rows = []
-    for point in points:
-        q = configuration_from_unit(model, point[: model.nv])
-        v = 4.0 * point[model.nv : 2 * model.nv] - 2.0  # [rad/s]
-        a = 4.0 * point[2 * model.nv :] - 2.0  # [rad/s²]
-        rows.append(np.array(pin.computeJointTorqueRegressor(model, data, q, v, a)).reshape(model.nv, -1))
-    W = np.vstack(rows)
-    norms = np.linalg.norm(W, axis=0)
-    inert = norms <= 1e-10 * norms.max()  # parameters that never act (rounding noise only)
-    W[:, inert] = 0.0
-    norms[inert] = 1.0
     with threadpool_limits(limits=1):
+        check_cost(model.nv, count * model.nv, n_std)
+        blocks = _regressor_blocks(model, count, max(1, n_std // max(model.nv, 1)))
+        if count * model.nv * n_std * 8 <= DIRECT_BYTES:
+            W = np.vstack(list(blocks))
+        else:  # streamed: W = Q R with Q orthonormal, so R has W's column norms, pivots and least squares
+            W = np.zeros((0, n_std))
+            for block in blocks:
+                W = scipy.linalg.qr(np.vstack([W, block]), mode="r", check_finite=False)[0][:n_std]
+        norms = np.linalg.norm(W, axis=0)
+        inert = norms <= 1e-10 * norms.max()  # parameters that never act (rounding noise only)
+        W[:, inert] = 0.0
+        norms[inert] = 1.0
         # the rank, on torques in physical units
         _, R, _ = scipy.linalg.qr(W * parameter_scales(model), mode="economic", pivoting=True)
         diag = np.abs(np.diag(R))
@@ -126,6 +129,69 @@ def base_parameters(model: pin.Model, samples: int | None = None, rtol: float = 
             names[i] if np.count_nonzero(T[row]) == 1 else f"{names[i]}+…" for row, i in enumerate(independent)
         ),
     )
+
+
+#: Largest stacked regressor, in bytes, built whole; a larger one is reduced block by block to its R factor.
+DIRECT_BYTES = 256 * 2**20
+#: Reductions below these flops are not estimated (a few seconds at most; nv ≈ 40).
+CHEAP_FLOPS = 2e10
+#: Longest base-parameter reduction allowed, in s of estimated wall time: a larger model is refused.
+MAX_SECONDS = 600.0
+
+
+def _regressor_blocks(model: pin.Model, count: int, per_block: int) -> Iterator[NDArray[np.float64]]:
+    """W(q, q̇, q̈) at ``count`` Halton states, ``per_block`` states stacked at a time, shape (·, 10 N)."""
+    data = model.createData()
+    points = halton_points(3 * model.nv, count)
+    for start in range(0, count, per_block):
+        rows = []
+        for point in points[start : start + per_block]:
+            q = configuration_from_unit(model, point[: model.nv])
+            v = 4.0 * point[model.nv : 2 * model.nv] - 2.0  # [rad/s]
+            a = 4.0 * point[2 * model.nv :] - 2.0  # [rad/s²]
+            rows.append(np.array(pin.computeJointTorqueRegressor(model, data, q, v, a)).reshape(model.nv, -1))
+        yield np.vstack(rows)
+
+
+def estimate_seconds(rows: int, columns: int) -> float:
+    """Wall time of the reduction of a ``rows`` × ``columns`` regressor here, in s (within a factor of 2).
+
+    Its cost is that of Householder QRs, c · 4 m n² flops (m rows, n columns; as nv⁴, since
+    m = 8 nv² and n = 10 nv), at the rate of a small QR timed here single-threaded. The factor c
+    was measured on serial chains: 2.5 for the whole regressor's two pivoted QRs (nv = 40, 60), 0.4
+    block by block (nv = 80, 100), where the big factorisation has no pivoting.
+    """
+    size = min(columns, 400)
+    probe = np.random.default_rng(0).standard_normal((2 * size, size))
+    best = math.inf
+    for _ in range(5):  # the best of five: a busy machine slows some, not all
+        tic = time.perf_counter()
+        scipy.linalg.qr(probe, mode="r", check_finite=False)
+        best = min(best, time.perf_counter() - tic)
+    rate = 4.0 * size**3 / max(best, 1e-6)  # [flop/s], 2 m n² for this QR
+    factor = 2.5 if rows * columns * 8 <= DIRECT_BYTES else 0.4
+    return factor * 4.0 * rows * columns**2 / rate
+
+
+def check_cost(nv: int, rows: int, columns: int) -> None:
+    """Refuse a reduction estimated above :data:`MAX_SECONDS`, before any regressor is stacked.
+
+    Its memory is bounded: at most :data:`DIRECT_BYTES` for a whole regressor, else the blocks and
+    an n × n factor (32 MB for nv = 200).
+
+    Raises:
+        ResourceError: With the estimate, the limit and the fix.
+    """
+    if 4.0 * rows * columns**2 < CHEAP_FLOPS:  # every arm of example-robot-data: not worth a probe
+        return
+    seconds = estimate_seconds(rows, columns)
+    if seconds > MAX_SECONDS:
+        raise ResourceError(
+            f"nv = {nv}: the base-parameter reduction would factor a {rows:,} × {columns:,} regressor, about"
+            f" {seconds:,.0f} s here, above the limit of {MAX_SECONDS:.0f} s (it grows as nv⁴): lock joints"
+            ' (locked_joints), set [controller] regressor = "standard" (no reduction), or use a controller'
+            " without a regressor (pd-gravity, computed-torque)"
+        )
 
 
 def parameter_scales(model: pin.Model) -> NDArray[np.float64]:
