@@ -70,7 +70,9 @@ URDF_VARIANTS = {
     "unreadable_inertial": ELBOW_URDF.replace('<origin xyz="0.3 0 0"', '<origin xyz="0.3 0 abc"', 1),
 }
 
-NUMBERS = st.sampled_from([0, -1, 1, 2, 0.5, 1e-9, 1e12, 1e308, -1e308, math.inf, -math.inf, math.nan, 2**70])
+NUMBERS = st.sampled_from(
+    [0, -1, 1, 2, 0.5, 1e-9, 1e12, 1e308, -1e308, math.inf, -math.inf, math.nan, 2**70, 1e-300, 1e200, 10**8]
+)
 ANY = st.one_of(
     NUMBERS,
     st.booleans(),
@@ -128,8 +130,29 @@ def scenarios(draw: st.DrawFn) -> str:
     tables: dict[str, dict[str, object]] = {}
     for name, keys in {
         "trajectory": ("kind", "q0", "qf", "td", "tdd"),
-        "plant": ("torque_limit", "input_scaling", "disturbance", "payload", "substeps"),
-        "controller": ("K", "Lambda", "Gamma", "Psi0", "k1", "b", "theta_hat0", "regressor", "name", "nope"),
+        "plant": (
+            "torque_limit",
+            "input_scaling",
+            "disturbance",
+            "payload",
+            "substeps",
+            "delay",
+            "coulomb_friction",
+            "coulomb_width",
+        ),
+        "controller": (
+            "K",
+            "Lambda",
+            "Gamma",
+            "Psi0",
+            "k1",
+            "b",
+            "theta_hat0",
+            "regressor",
+            "name",
+            "nope",
+            "omega_n",
+        ),
         "output": ("log_every", "every"),
     }.items():
         if draw(st.booleans()):
@@ -137,8 +160,10 @@ def scenarios(draw: st.DrawFn) -> str:
             for key in keys:
                 if draw(st.integers(0, 2)) == 0:
                     value = draw(ANY)
-                    if key in ("substeps", "log_every") and isinstance(value, (int, float)) and abs(value) > 4:
-                        value = 2  # bounded work per sample
+                    if key in ("substeps", "log_every", "delay") and isinstance(value, (int, float)) and abs(value) > 4:
+                        value = 2 if abs(value) <= 100_000 else value  # bounded work; above the limits: refused
+                    if key == "coulomb_width" and value in (1e-9, 0.5):
+                        value = 1e-300  # friction this stiff is refused; a width in between would run for minutes
                     table[key] = value
             tables[name] = table
     return _toml(top, tables)
@@ -250,3 +275,60 @@ def test_the_fuzzing_reached_both_runs_and_refusals():
     if not OUTCOMES:
         pytest.skip("run with the fuzz tests above")
     assert {0, 2} <= set(OUTCOMES), OUTCOMES
+
+
+# --- issue 21: sweeps' sizes and seeds, and run folders' metadata as input ------------------------------
+
+SWEEP_SIZES = st.sampled_from([0, 1, 2, -1, 1.5, "3", 10**12, 2**64, True, [1], 1e308])
+
+
+@settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(n=SWEEP_SIZES, seed=SWEEP_SIZES, seeds=st.one_of(SWEEP_SIZES, st.just([0, -1]), st.just([2**63])))
+def test_sweep_sizes_and_seeds_never_crash(n, seed, seeds):
+    """`[random] n = 10¹²` allocated 7.28 TiB and left files; `seed = -1` was a traceback."""
+    folder = WORK / f"sweep{next(_COUNTER)}"
+    folder.mkdir()
+    text = _toml({"controllers": ["oracle"], "seeds": seeds}, {"base": {"duration": 0.002}})
+    text += (
+        f'[random]\nn = {_toml_value(n)}\nseed = {_toml_value(seed)}\n"plant.payload" = {{ uniform = [0.0, 1.0] }}\n'
+    )
+    (folder / "sweep.toml").write_text(text, encoding="utf-8")
+    buffer = io.StringIO()
+    with contextlib.redirect_stderr(buffer), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["sweep", str(folder / "sweep.toml"), "--no-figures", "--workers", "1", "--out", str(folder / "o")])
+    _check_outcome(code, buffer.getvalue())
+    if code == 2:
+        assert not (folder / "o").exists()  # refused before any file
+
+
+def _elbow_run() -> Path:
+    folder = WORK / "meta-run"
+    if not (folder / "run.npz").is_file():
+        elbowsat.Scenario.from_dict({"duration": 0.01}).run().save(folder)
+    return folder
+
+
+META_KEYS = st.sampled_from(["robot", "controller", "urdf_path", "joint_names", "scenario", "dt", "torque_limit"])
+SCENARIO_KEYS = st.sampled_from(["robot", "locked_joints", "tip_frame", "dt", "trajectory", "plant", "nope"])
+
+
+@settings(max_examples=20, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(top=st.dictionaries(META_KEYS, ANY, max_size=2), inner=st.dictionaries(SCENARIO_KEYS, ANY, max_size=2))
+def test_replay_of_any_metadata_never_crashes(top, inner):
+    """A run.npz whose metadata has `"robot": ["x"]` or `scenario.locked_joints = 5` was a traceback."""
+    import numpy as np
+
+    with np.load(_elbow_run() / "run.npz", allow_pickle=False) as archive:
+        meta = json.loads(str(archive["meta"]))
+        series = {name: archive[name] for name in archive.files if name != "meta"}
+    meta.update(top)
+    if isinstance(meta.get("scenario"), dict):
+        meta["scenario"].update(inner)
+    folder = WORK / f"meta{next(_COUNTER)}"
+    folder.mkdir()
+    np.savez(folder / "run.npz", meta=np.array(json.dumps(meta)), **series)
+    buffer = io.StringIO()
+    with contextlib.redirect_stderr(buffer), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["replay", str(folder), "--html", str(folder / "page.html"), "--mesh", "none"])
+    _check_outcome(code, buffer.getvalue())
+    assert code in (0, 2)

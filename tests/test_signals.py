@@ -127,3 +127,24 @@ def test_a_signal_while_the_files_are_written_lets_them_finish(tmp_path, monkeyp
     assert {p.name for p in out.iterdir()} == {"metrics.json", "run.npz", "scenario.json", *FIGURES}
     assert json.loads((out / "metrics.json").read_text())["status"] != "interrupted"  # the run was complete
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
+
+
+def test_a_signal_after_the_last_sample_still_draws_the_figures(tmp_path, monkeypatch, capsys):
+    """SIGINT while run.npz is saved (after the last sample): the docs say the figures are drawn; they were not."""
+    from elbowsat import cli, io
+
+    write = io.write_json
+
+    def signal_then_write(path, content):
+        os.kill(os.getpid(), signal.SIGINT)  # handled by StopOnSignal: a flag, no exception
+        return write(path, content)
+
+    monkeypatch.setattr(io, "write_json", signal_then_write)  # scenario.json, written after run.npz
+    scenario = tmp_path / "short.toml"
+    scenario.write_text("duration = 0.05\n", encoding="utf-8")
+    out = tmp_path / "R"
+    assert cli.main(["simulate", str(scenario), "--out", str(out)]) == 130
+    from elbowsat.plotting import FIGURES
+
+    assert {p.name for p in out.iterdir()} == {"metrics.json", "run.npz", "scenario.json", *FIGURES}
+    assert json.loads((out / "metrics.json").read_text())["status"] != "interrupted"
