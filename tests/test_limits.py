@@ -9,6 +9,7 @@ aborts without saving.
 
 from __future__ import annotations
 
+import gc
 import http.server
 import json
 import signal
@@ -60,7 +61,7 @@ def test_a_run_that_would_not_end_or_would_overflow_is_refused_before_it_starts(
 
 
 def test_a_stiff_but_feasible_run_says_its_cost_before_it_starts(tmp_path, capsys):
-    """coulomb_width = 1e-6 needs about 2·10⁴ sub-steps a period: announced; the run is stopped after 3 samples."""
+    """coulomb_width = 1e-6 needs about 2·10⁴ sub-steps a period: announced with its count and wall time."""
     robot = elbowsat.load_robot("planar_elbow")
     plant = elbowsat.Plant(robot, coulomb_friction=1.0, coulomb_width=1e-6)
     with pytest.warns(elbowsat.ElbowsatWarning, match="RK4 sub-steps per control period"):
@@ -161,7 +162,7 @@ SWEEPS_REFUSED = {
     "random_seed_-1": ("[random]\nn = 2\nseed = -1\n", "[random] seed must be an integer in [0, 2**63)"),
     "seeds_count_1e12": ("seeds = 1000000000000\n[random]\nn = 1\n", "above the limit"),
     "seeds_negative": ("seeds = [0, -3]\n[random]\nn = 1\n", "'seeds' must be a list of integers in [0, 2**63)"),
-    "grid_product_1e12": (
+    "grid_times_draws_1.1e6": (
         "[random]\nn = 100000\n[grid]\n" + '"plant.disturbance" = [' + ", ".join(f"{i}.0" for i in range(11)) + "]\n",
         "above the limit",
     ),
@@ -183,3 +184,29 @@ def test_a_sweep_too_large_or_malformed_is_refused_before_any_file(name, tmp_pat
     line = _one_line_exit_2(["sweep", str(sweep), "--no-figures", "--out", str(out)], capsys)
     assert expected in line
     assert not out.exists()
+
+
+def test_a_client_that_never_connected_dies_quietly(monkeypatch):
+    """Client() timed out; its __del__ then printed a TimeoutError ("Exception ignored in ...") at exit."""
+    pytest.importorskip("distributed")
+    import dask.distributed
+
+    from elbowsat.exceptions import SchedulerError
+    from elbowsat.sweep import backends
+
+    class Stuck:
+        def __init__(self, *args: object, **kwargs: object) -> None:
+            self.me = self  # a cycle: only the garbage collector frees it, at an unknown time
+            raise TimeoutError("no answer")
+
+        def __del__(self) -> None:
+            raise TimeoutError("__del__ of a client that never connected")
+
+    monkeypatch.setattr(dask.distributed, "Client", Stuck)
+    monkeypatch.setattr(backends, "_probe_scheduler", lambda address, timeout: None)
+    ignored: list[object] = []
+    monkeypatch.setattr(sys, "unraisablehook", ignored.append)  # what Python would print as "Exception ignored"
+    with pytest.raises(SchedulerError, match="cannot reach the Dask scheduler"):
+        backends.DaskBackend("tcp://127.0.0.1:1", timeout=0.1)
+    gc.collect()
+    assert ignored == []
