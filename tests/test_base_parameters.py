@@ -157,3 +157,14 @@ def test_a_reduction_estimated_above_the_limit_is_refused_in_one_line(monkeypatc
     assert err.count("\n") == 1 and "Traceback" not in err, err
     assert "nv = 200" in err and "320,000 × 2,000 regressor" in err and "above the limit of 1 s" in err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(("nv", "refused"), [(48, False), (200, False), (217, False), (218, True), (300, True)])
+def test_the_limit_is_the_same_on_every_run(nv, refused):
+    """A fixed rate, not one timed on a busy machine: nv ≤ 217 passes the 600 s limit, 218 does not."""
+    bp_module = importlib.import_module("elbowsat.models.base_parameters")
+    if refused:
+        with pytest.raises(elbowsat.ElbowsatError, match=f"nv = {nv}: .* above the limit of 600 s"):
+            bp_module.check_cost(nv, 8 * nv * nv, 10 * nv)
+    else:
+        bp_module.check_cost(nv, 8 * nv * nv, 10 * nv)

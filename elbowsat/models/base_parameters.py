@@ -13,8 +13,6 @@ found numerically, from W stacked over a deterministic (Halton) set of states.
 
 from __future__ import annotations
 
-import math
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -133,8 +131,9 @@ def base_parameters(model: pin.Model, samples: int | None = None, rtol: float = 
 
 #: Largest stacked regressor, in bytes, built whole; a larger one is reduced block by block to its R factor.
 DIRECT_BYTES = 256 * 2**20
-#: Reductions below these flops are not estimated (a few seconds at most; nv ≈ 40).
-CHEAP_FLOPS = 2e10
+#: Flop rates of the reduction, measured (see :func:`estimate_seconds`): the whole regressor, and block by block.
+DIRECT_RATE = 2e9
+STREAMED_RATE = 12e9
 #: Longest base-parameter reduction allowed, in s of estimated wall time: a larger model is refused.
 MAX_SECONDS = 600.0
 
@@ -154,23 +153,17 @@ def _regressor_blocks(model: pin.Model, count: int, per_block: int) -> Iterator[
 
 
 def estimate_seconds(rows: int, columns: int) -> float:
-    """Wall time of the reduction of a ``rows`` × ``columns`` regressor here, in s (within a factor of 2).
+    """Wall time of the reduction of a ``rows`` × ``columns`` regressor, in s: 4 m n² flops at a measured rate.
 
-    Its cost is that of Householder QRs, c · 4 m n² flops (m rows, n columns; as nv⁴, since
-    m = 8 nv² and n = 10 nv), at the rate of a small QR timed here single-threaded. The factor c
-    was measured on serial chains: 2.5 for the whole regressor's two pivoted QRs (nv = 40, 60), 0.4
-    block by block (nv = 80, 100), where the big factorisation has no pivoting.
+    The cost is that of Householder QRs, 4 m n² flops (m rows, n columns; as nv⁴, since m = 8 nv²
+    and n = 10 nv). The rates are what serial chains reached on the 2-core development machine,
+    single-threaded and shared: :data:`DIRECT_RATE` for the whole regressor's two pivoted QRs
+    (nv = 40, 60), :data:`STREAMED_RATE` block by block (nv = 80 to 120, 12–20 Gflop/s), where the big
+    factorisation has no pivoting. A fixed rate makes the limit the same on every run (a rate timed
+    on a busy machine moved it tenfold); a faster machine finishes sooner than estimated.
     """
-    size = min(columns, 400)
-    probe = np.random.default_rng(0).standard_normal((2 * size, size))
-    best = math.inf
-    for _ in range(5):  # the best of five: a busy machine slows some, not all
-        tic = time.perf_counter()
-        scipy.linalg.qr(probe, mode="r", check_finite=False)
-        best = min(best, time.perf_counter() - tic)
-    rate = 4.0 * size**3 / max(best, 1e-6)  # [flop/s], 2 m n² for this QR
-    factor = 2.5 if rows * columns * 8 <= DIRECT_BYTES else 0.4
-    return factor * 4.0 * rows * columns**2 / rate
+    rate = DIRECT_RATE if rows * columns * 8 <= DIRECT_BYTES else STREAMED_RATE
+    return 4.0 * rows * columns**2 / rate
 
 
 def check_cost(nv: int, rows: int, columns: int) -> None:
@@ -182,13 +175,11 @@ def check_cost(nv: int, rows: int, columns: int) -> None:
     Raises:
         ResourceError: With the estimate, the limit and the fix.
     """
-    if 4.0 * rows * columns**2 < CHEAP_FLOPS:  # every arm of example-robot-data: not worth a probe
-        return
     seconds = estimate_seconds(rows, columns)
     if seconds > MAX_SECONDS:
         raise ResourceError(
             f"nv = {nv}: the base-parameter reduction would factor a {rows:,} × {columns:,} regressor, about"
-            f" {seconds:,.0f} s here, above the limit of {MAX_SECONDS:.0f} s (it grows as nv⁴): lock joints"
+            f" {seconds:,.0f} s, above the limit of {MAX_SECONDS:.0f} s (it grows as nv⁴): lock joints"
             ' (locked_joints), set [controller] regressor = "standard" (no reduction), or use a controller'
             " without a regressor (pd-gravity, computed-torque)"
         )
