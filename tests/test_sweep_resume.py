@@ -131,3 +131,16 @@ def test_any_byte_damage_leaves_a_table_of_distinct_well_formed_rows(finished, t
     assert len(ids) == len(set(ids)) and set(ids) == done
     assert len(done & original) >= len(original) - len(edits) * 2 - 1  # a damage costs a row or two, no more
     load_table(folder)
+
+
+def test_a_damaged_analysis_journal_skips_its_bad_lines(tmp_path):
+    """analysis.jsonl is read back by the studies: a damaged line was a JSONDecodeError."""
+    from elbowsat.sweep.analysis import ANALYSIS_FILE, load_analysis
+
+    good = json.dumps({"job_id": "a", "analysis": {"x": 1}})
+    (tmp_path / ANALYSIS_FILE).write_bytes(
+        b"\n".join(
+            [good.encode(), b'{"job_id": "b", "analy\0', b"\xff\xfe", b"[1, 2]", b'{"job_id": 3}', b'{"job_id": "c"']
+        )
+    )
+    assert load_analysis(tmp_path) == {"a": {"x": 1}}

@@ -73,14 +73,23 @@ def analysis_line(job_id: str, values: Mapping[str, Any]) -> str:
 
 
 def load_analysis(directory: str | os.PathLike[str]) -> dict[str, dict[str, Any]]:
-    """Each job's analysis by ``job_id`` (the last line of a job wins: a rerun job writes again)."""
+    """Each job's analysis by ``job_id`` (the last line of a job wins: a rerun job writes again).
+
+    A line cut short by a killed process, or damaged (bytes that are not one JSON record with a
+    ``job_id`` and an ``analysis``), is not a record and is skipped.
+    """
     path = Path(directory) / ANALYSIS_FILE
     found: dict[str, dict[str, Any]] = {}
     if not path.is_file():
         return found
-    with path.open(encoding="utf-8") as handle:
+    with path.open(encoding="utf-8", errors="replace") as handle:
         for line in handle:
-            if line.endswith("\n"):  # a line cut short by a killed process is not a record
+            if not line.endswith("\n"):
+                continue
+            try:
                 record = json.loads(line)
+            except (ValueError, RecursionError):
+                continue
+            if isinstance(record, dict) and isinstance(record.get("job_id"), str) and "analysis" in record:
                 found[record["job_id"]] = record["analysis"]
     return found
