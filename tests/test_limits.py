@@ -9,10 +9,12 @@ aborts without saving.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import http.server
 import json
 import signal
+import socketserver
 import subprocess
 import sys
 import threading
@@ -123,38 +125,57 @@ class _Http(http.server.BaseHTTPRequestHandler):
         pass
 
 
-def test_a_port_that_is_not_a_dask_scheduler_is_one_line_exit_2(tmp_path):
-    """A plain HTTP server on the port: Client() alone waited past 60 s, then a traceback followed."""
+class _Silent(socketserver.BaseRequestHandler):
+    def handle(self) -> None:  # accepts, then says nothing until the client gives up
+        self.request.settimeout(30)
+        with contextlib.suppress(OSError):
+            while self.request.recv(4096):
+                pass
+
+
+class _Garbage(socketserver.BaseRequestHandler):
+    def handle(self) -> None:  # answers with bytes that are no Dask frame, and keeps the connection open
+        with contextlib.suppress(OSError):
+            self.request.sendall(b"\xff" * 64 + b"hello\r\n")
+            self.request.settimeout(30)
+            while self.request.recv(4096):
+                pass
+
+
+class _Threaded(socketserver.ThreadingTCPServer):
+    daemon_threads = True
+    block_on_close = False
+
+
+PEERS = {
+    "http": lambda: http.server.ThreadingHTTPServer(("127.0.0.1", 0), _Http),
+    "silent": lambda: _Threaded(("127.0.0.1", 0), _Silent),
+    "garbage": lambda: _Threaded(("127.0.0.1", 0), _Garbage),
+}
+
+
+@pytest.mark.parametrize("peer", sorted(PEERS))
+def test_a_port_that_is_not_a_dask_scheduler_is_one_line_exit_2(peer, tmp_path):
+    """A plain HTTP server on the port: Client() alone waited past 60 s, then printed a folder and a traceback."""
     pytest.importorskip("distributed")
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _Http)
+    server = PEERS[peer]()
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
     try:
         sweep = tmp_path / "sweep.toml"
         sweep.write_text('controllers = ["oracle"]\n[base]\nduration = 0.05\n')
         address = f"tcp://127.0.0.1:{server.server_address[1]}"
+        command = ["sweep", str(sweep), "--out", str(tmp_path / "o"), "--scheduler", address]
         proc = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "elbowsat",
-                "sweep",
-                str(sweep),
-                "--out",
-                str(tmp_path / "o"),
-                "--scheduler",
-                address,
-            ],
-            capture_output=True,
-            text=True,
-            env=child_env(),
-            timeout=120,
+            [sys.executable, "-m", "elbowsat", *command], capture_output=True, text=True, env=child_env(), timeout=120
         )
     finally:
         server.shutdown()
+        server.server_close()
     assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.count("\n") == 1 and "cannot reach the Dask scheduler" in proc.stderr, proc.stderr
-    assert not Path(tmp_path / "o").exists()
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert "Dask scheduler" in proc.stderr and "--scheduler local" in proc.stderr, proc.stderr
+    assert proc.stdout == "" and not Path(tmp_path / "o").exists()  # no folder named, none made
 
 
 SWEEPS_REFUSED = {
