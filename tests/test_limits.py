@@ -231,3 +231,19 @@ def test_a_client_that_never_connected_dies_quietly(monkeypatch):
         backends.DaskBackend("tcp://127.0.0.1:1", timeout=0.1)
     gc.collect()
     assert ignored == []
+
+
+def test_limits_of_1e308_run_without_overflow_warnings(tmp_path, capsys):
+    """lower/upper = ±1e308 printed numpy's "overflow encountered in subtract" three times: they are unbounded."""
+    import re
+
+    from elbowsat.models.robots import robots_dir
+
+    text = (robots_dir() / "planar_elbow.urdf").read_text(encoding="utf-8")
+    urdf = tmp_path / "wide.urdf"
+    urdf.write_text(re.sub(r'lower="[^"]*" upper="[^"]*"', 'lower="-1e308" upper="1e308"', text), encoding="utf-8")
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(f'robot = "{urdf}"\nduration = 0.01\n', encoding="utf-8")
+    with np.errstate(all="raise"):  # an overflow anywhere is an error here, not a warning
+        assert main(["simulate", str(scenario), "--no-figures", "--out", str(tmp_path / "o")]) == 0
+    assert "overflow" not in capsys.readouterr().err

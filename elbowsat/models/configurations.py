@@ -7,12 +7,18 @@ import pinocchio as pin
 from numpy.typing import NDArray
 from scipy.stats import qmc
 
-__all__ = ["configuration_from_unit", "halton_points"]
+__all__ = ["configuration_from_unit", "halton_points", "within_a_turn"]
 
 
 def halton_points(dimension: int, count: int) -> NDArray[np.float64]:
     """The first ``count`` points of the unscrambled Halton sequence in [0, 1)^dimension, origin skipped."""
     return np.asarray(qmc.Halton(d=dimension, scramble=False).random(count + 1)[1:])
+
+
+def within_a_turn(lower: NDArray[np.float64], upper: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Which joint ranges are finite and at most 2π wide (limits of ±1e308 are not, without an overflow warning)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return np.asarray(np.isfinite(lower) & np.isfinite(upper) & (upper - lower <= 2 * np.pi + 1e-9))
 
 
 def configuration_from_unit(model: pin.Model, unit: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -31,8 +37,9 @@ def configuration_from_unit(model: pin.Model, unit: NDArray[np.float64]) -> NDAr
         u = unit[iv : iv + nv]
         if nq == nv:
             lower, upper = lo[iq : iq + nq], hi[iq : iq + nq]
-            bounded = np.isfinite(lower) & np.isfinite(upper) & (upper - lower <= 2 * np.pi + 1e-9) & (upper > lower)
-            q[iq : iq + nq] = np.where(bounded, lower + (upper - lower) * u, -np.pi + 2 * np.pi * u)
+            bounded = within_a_turn(lower, upper) & (upper > lower)
+            with np.errstate(over="ignore", invalid="ignore"):  # an unbounded entry's span may overflow: not used
+                q[iq : iq + nq] = np.where(bounded, lower + (upper - lower) * u, -np.pi + 2 * np.pi * u)
         else:
             tangent[iv : iv + nv] = -np.pi + 2 * np.pi * u
     return np.asarray(pin.integrate(model, q, tangent)) if tangent.any() else q

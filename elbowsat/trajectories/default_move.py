@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from elbowsat.models.configurations import configuration_from_unit
+from elbowsat.models.configurations import configuration_from_unit, within_a_turn
 
 __all__ = ["default_move"]
 
@@ -35,7 +35,7 @@ def default_move(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
         if nq != nv:
             continue
         lo, hi, start = lower[iq : iq + nq], upper[iq : iq + nq], q0[iq : iq + nq]
-        bounded = np.isfinite(lo) & np.isfinite(hi) & (hi - lo <= 2 * np.pi + 1e-9)
+        bounded = within_a_turn(lo, hi)
         room_up, room_down = hi - start, start - lo
         step[iv : iv + nv] = np.where(
             bounded,
