@@ -79,17 +79,18 @@ class Feasibility(NamedTuple):
                 continue
             ratio = demand / self.capacity
             i = int(np.argmax(ratio))
+            times = f"{ratio[i]:.2f}" if ratio[i] < 1e6 else f"{ratio[i]:.3g}"  # never 300 digits
             over = [joint_names[k] for k in np.flatnonzero(ratio > 1).tolist()]
             if label == "hold":
                 out.append(
-                    f"holding q_f needs {demand[i]:.3g} N·m on joint {joint_names[i]!r}, {ratio[i]:.2f} × its"
+                    f"holding q_f needs {demand[i]:.3g} N·m on joint {joint_names[i]!r}, {times} × its"
                     f" ψ·ū = {self.capacity[i]:.3g} N·m (gravity, payload and w̄): no controller can settle"
                     f" (joints over: {', '.join(over)})"
                 )
             else:
                 out.append(
                     f"the desired path needs up to {demand[i]:.3g} N·m on joint {joint_names[i]!r},"
-                    f" {ratio[i]:.2f} × its ψ·ū = {self.capacity[i]:.3g} N·m: the bounds will bind"
+                    f" {times} × its ψ·ū = {self.capacity[i]:.3g} N·m: the bounds will bind"
                     f" (joints over: {', '.join(over)})"
                 )
         return out

@@ -13,6 +13,7 @@ import contextlib
 import gc
 import http.server
 import json
+import re
 import signal
 import socketserver
 import subprocess
@@ -235,7 +236,6 @@ def test_a_client_that_never_connected_dies_quietly(monkeypatch):
 
 def test_limits_of_1e308_run_without_overflow_warnings(tmp_path, capsys):
     """lower/upper = ±1e308 printed numpy's "overflow encountered in subtract" three times: they are unbounded."""
-    import re
 
     from elbowsat.models.robots import robots_dir
 
@@ -247,3 +247,13 @@ def test_limits_of_1e308_run_without_overflow_warnings(tmp_path, capsys):
     with np.errstate(all="raise"):  # an overflow anywhere is an error here, not a warning
         assert main(["simulate", str(scenario), "--no-figures", "--out", str(tmp_path / "o")]) == 0
     assert "overflow" not in capsys.readouterr().err
+
+
+def test_a_warning_never_prints_a_300_digit_number(tmp_path, capsys):
+    """disturbance = 1e300 printed the hold's ratio to ψ·ū with 300 digits."""
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("duration = 0.002\n[plant]\ndisturbance = 1e300\n", encoding="utf-8")
+    main(["simulate", str(scenario), "--no-figures", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert "1.92e+299 × its ψ·ū" in err
+    assert not re.search(r"\d{20}", err), err

@@ -179,7 +179,7 @@ def check_cost(nv: int, rows: int, columns: int) -> None:
     if seconds > MAX_SECONDS:
         raise ResourceError(
             f"nv = {nv}: the base-parameter reduction would factor a {rows:,} × {columns:,} regressor, about"
-            f" {seconds:,.0f} s, above the limit of {MAX_SECONDS:.0f} s (it grows as nv⁴): lock joints"
+            f" {seconds:.3g} s, above the limit of {MAX_SECONDS:.0f} s (it grows as nv⁴): lock joints"
             ' (locked_joints), set [controller] regressor = "standard" (no reduction), or use a controller'
             " without a regressor (pd-gravity, computed-torque)"
         )

@@ -188,7 +188,7 @@ class Plant(ABC):
             total = substeps * samples
             if substeps > self.substeps and total > COSTLY_SUBSTEPS:
                 per = self.seconds_per_substep(q, dt, substeps)
-                when = f", about {per * total:.0f} s of wall time" if per is not None else ""
+                when = f", about {per * total:.3g} s of wall time" if per is not None else ""
                 warnings.warn(
                     f"friction makes the plant stiff: coulomb_width = {self.coulomb_width:g} rad/s needs {substeps}"
                     f" RK4 sub-steps per control period, {total:.3g} for the run{when} (the sub-steps grow as"

@@ -292,7 +292,7 @@ def _check_jobs(jobs: int, what: str) -> None:
         estimate = jobs * BYTES_PER_JOB / 2**30
         raise SweepError(
             f"{what} makes {jobs:.3g} jobs, above the limit of {MAX_JOBS:,}: their draws and rows would take"
-            f" about {estimate:,.0f} GiB; lower [random] n, the seeds or the grid, or split the sweep"
+            f" about {estimate:.3g} GiB; lower [random] n, the seeds or the grid, or split the sweep"
         )
 
 
