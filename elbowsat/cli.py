@@ -40,9 +40,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f"cannot write {exc.filename}: " if exc.filename else ""
         print(f"elbowsat: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("elbowsat: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # a second signal (AbortRequested), or Ctrl-C outside a run
+        signum = getattr(exc, "signum", 2)
+        print("elbowsat: interrupted: nothing more was saved", file=sys.stderr)
+        return 128 + int(signum)
 
 
 def _warn_one_line(message: Warning | str, category: type[Warning], *args: Any, **kwargs: Any) -> None:
@@ -183,8 +184,10 @@ def _robots(args: argparse.Namespace) -> int:
 
 def _bench(args: argparse.Namespace) -> int:
     from elbowsat import bench
-    from elbowsat.io import write_json
+    from elbowsat.io import output_file, write_json
 
+    if args.json is not None:
+        output_file(args.json)  # a device or a folder is refused before the benchmark, not after
     robots = tuple(args.robot) if args.robot else ("planar_elbow", "ur5", "panda")
     report: Callable[[str], None] = lambda text: print(text, file=sys.stderr)  # noqa: E731
     binding = True if args.binding else (False if args.default_only else None)
