@@ -411,6 +411,17 @@ def test_compare_exits_0_and_says_where(comparison):
     assert "wrote cmp" in proc.stdout and "comparison.json" in proc.stdout
 
 
+def test_compare_table_shows_each_runs_status(comparison):
+    """The table's last column is the word of metrics.json (settled, not_settled, ...), never a bare "ok"."""
+    proc, out = comparison
+    rows = {row["controller"]: row for row in json.loads((out / "comparison.json").read_text())["controllers"]}
+    lines = proc.stdout.splitlines()
+    for name, row in rows.items():
+        line = next(line for line in lines if f" {name} " in line)
+        assert line.rstrip(" │|").split()[-1] == row["status"], (line, row["status"])
+        assert " ok " not in line
+
+
 def test_compare_writes_one_run_per_controller(comparison):
     _, out = comparison
     for name in COMPARED:

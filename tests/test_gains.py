@@ -212,3 +212,20 @@ def test_a_gamma_for_another_regressor_is_refused_only_where_it_is_used(elbow):
     np.testing.assert_array_equal(controller.K, [15.0, 3.0])
     with pytest.raises(ShapeError, match="Gamma must be a scalar or have 6 entries"):
         elbowsat.AdaptiveSaturatedController(elbow, gains=gains)
+
+
+def test_singular_inertia_names_the_massless_joint_only(tmp_path):
+    """Only the last link massless: the refusal names that joint ('elbow'), not the first one (issue 22)."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "examples" / "three_link.urdf").read_text(encoding="utf-8")
+    text = text.replace('<mass value="1.0"/>', '<mass value="0.0"/>').replace(
+        'ixx="0.0078" ixy="0" ixz="0" iyy="0.0078" iyz="0" izz="0.0005"', 'ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"'
+    )
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(text, encoding="utf-8")
+    robot = elbowsat.load_robot(str(urdf))
+    with pytest.raises(InvalidGainError) as caught:
+        AdaptiveSaturatedGains.for_model(robot.model)
+    message = str(caught.value)
+    assert "joint 'elbow'" in message and "'yaw'" not in message and "'shoulder'" not in message, message

@@ -134,9 +134,12 @@ def gain_scales(model: pin.Model, regressor: Regressor | None = None, samples: i
     diagonal = np.diagonal(minv, axis1=1, axis2=2)
     bad = ~(np.isfinite(diagonal).all(axis=0) & (diagonal > 0).all(axis=0))
     if bad.any():
-        joint = joint_names(model)[int(np.argmax(bad))]
+        names = joint_names(model)
+        joints = list(dict.fromkeys(names[i] for i in _inertialess_coordinates(model)))
+        which = ", ".join(repr(name) for name in joints) if joints else "some joint"
+        plural = "joints" if len(joints) > 1 else "joint"
         raise InvalidGainError(
-            f"the inertia matrix D(q) is singular for joint {joint!r}: the links it moves carry no inertia;"
+            f"the inertia matrix D(q) is singular for {plural} {which}: the links moved carry no inertia;"
             " give them mass and inertia in the URDF, or lock the joint (locked_joints)"
         )
     effective = 1.0 / diagonal
@@ -224,6 +227,25 @@ def margin_warnings(
                 f" adaptation may diverge; use Gamma ≤ {largest:.3g}"
             )
     return out
+
+
+def _inertialess_coordinates(model: pin.Model) -> list[int]:
+    """The velocity coordinates in the null space of D(q) at the Halton configurations.
+
+    A joint whose links carry no inertia about its axis spans a direction u with uᵀ D u = 0; the
+    coordinates where such directions are not zero are the joints to name.
+    """
+    data = model.createData()
+    found: set[int] = set()
+    for unit in halton_points(model.nv, 8):
+        q = configuration_from_unit(model, unit)
+        D = np.array(pin.crba(model, data, q))
+        D = np.triu(D) + np.triu(D, 1).T
+        values, vectors = np.linalg.eigh(D)
+        scale = max(float(np.abs(values).max()), 1e-300)
+        null = vectors[:, values <= 1e-12 * scale]
+        found.update(int(i) for i in np.flatnonzero((np.abs(null) > 1e-6).any(axis=1)))
+    return sorted(found)
 
 
 def joint_names(model: pin.Model) -> list[str]:

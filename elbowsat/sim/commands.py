@@ -196,7 +196,7 @@ def compare_command(args: argparse.Namespace) -> int:
             f"{row['final_tracking_error']:.3g}",
             f"{row['saturated_time_s']:.3f}",
             str(row["limit_violations"]),
-            "ok",
+            str(row["status"]),  # the word of metrics.json: settled or not_settled
         )
     terminal = console()
     terminal.print(table)
