@@ -10,6 +10,7 @@ arguments; each command's handler lives beside what it drives (:mod:`elbowsat.si
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -29,6 +30,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return EXIT_USAGE
+    notices = _print_notices()
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _warn_one_line
@@ -43,6 +45,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("elbowsat: interrupted", file=sys.stderr)
         return 130
+    finally:
+        logging.getLogger("elbowsat").removeHandler(notices)
+
+
+def _print_notices() -> logging.Handler:
+    """Print the ``elbowsat`` logger's INFO records (the numba compile notice) as ``elbowsat: ...`` lines."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("elbowsat: %(message)s"))
+    logger = logging.getLogger("elbowsat")
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    return handler
 
 
 def _warn_one_line(message: Warning | str, category: type[Warning], *args: Any, **kwargs: Any) -> None:

@@ -8,16 +8,20 @@ structure shared with ``proposed`` keeps the same values.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import queue as queue_module
 import signal
 import traceback
+import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from elbowsat._validation import format_choices
 from elbowsat._version import versions
@@ -141,21 +145,62 @@ def _run_one(data: dict[str, Any], name: str, out: str, queue: Any) -> dict[str,
         if queue is not None:
             queue.put((name, step, total))
 
-    try:
-        scenario = Scenario.from_dict(data, controller=name)
-        result = scenario.run(progress=progress, stop=_stop_requested)
-        result.save(Path(out) / name)
-        row = result.metrics()
-        row["reference"] = CONTROLLERS[name].is_reference
-        return row
-    except ElbowsatError as exc:
-        return {"controller": name, "error": str(exc), "reference": CONTROLLERS[name].is_reference}
-    except Exception as exc:  # a bug in one run must not lose the others
-        detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
-        return {"controller": name, "error": f"unexpected {detail}", "reference": CONTROLLERS[name].is_reference}
-    finally:
-        if queue is not None:
-            queue.put((name, -1, -1))
+    with warnings.catch_warnings(record=True) as caught:  # returned to the parent, which says each once
+        warnings.simplefilter("always")
+        try:
+            scenario = Scenario.from_dict(data, controller=name)
+            result = scenario.run(progress=progress, stop=_stop_requested)
+            result.save(Path(out) / name)
+            row = result.metrics()
+            row["reference"] = CONTROLLERS[name].is_reference
+        except ElbowsatError as exc:
+            row = {"controller": name, "error": str(exc), "reference": CONTROLLERS[name].is_reference}
+        except Exception as exc:  # a bug in one run must not lose the others
+            detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
+            row = {"controller": name, "error": f"unexpected {detail}", "reference": CONTROLLERS[name].is_reference}
+        finally:
+            if queue is not None:
+                queue.put((name, -1, -1))
+    row[_CAUGHT] = [(record.category, str(record.message)) for record in caught]
+    return row
+
+
+#: The key under which a worker hands its warnings (category, message) to the parent.
+_CAUGHT = "_warnings"
+
+
+def _warn_once(rows: list[dict[str, Any]]) -> None:
+    """Say each distinct warning of the workers once, naming the controllers it came from.
+
+    The rows keep their warnings' messages as ``warnings`` (in ``comparison.json``).
+    """
+    sources: dict[tuple[type[Warning], str], list[str]] = {}
+    for row in rows:
+        caught = row.pop(_CAUGHT, [])
+        messages = list(dict.fromkeys(message for _, message in caught))
+        if messages:
+            row["warnings"] = messages
+        for category, message in caught:
+            names = sources.setdefault((category, message), [])
+            if row["controller"] not in names:
+                names.append(row["controller"])
+    every = len(rows) > 1 and all(len(names) == len(rows) for names in sources.values())
+    for (category, message), names in sources.items():
+        who = "every controller" if every and len(names) == len(rows) else ", ".join(names)
+        warnings.warn(category(f"{who}: {message}"), stacklevel=3)
+
+
+def _warm_up(scenario: Scenario, names: Sequence[str]) -> None:
+    """Compile ``proposed``'s numba kernel once here, so that the workers load it from numba's cache."""
+    if "proposed" not in names:
+        return
+    data = scenario.to_dict()
+    data["controller_options"] = _shared_options(scenario, "proposed")
+    with warnings.catch_warnings(), contextlib.suppress(ElbowsatError):  # the worker says them, and its error
+        warnings.simplefilter("ignore")
+        setup = Scenario.from_dict(data, controller="proposed").build()
+        start = setup.trajectory(0.0)
+        setup.controller.warm_up(start.q, np.zeros(setup.robot.nv), start.q, start.v, start.a)
 
 
 def add_optimum_ratios(rows: list[dict[str, Any]]) -> float | None:
@@ -211,7 +256,10 @@ def compare(
         raise ScenarioError("no controller to compare")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise OptionError(f"workers must be a positive integer, got {workers!r}")
-    scenario.build()  # fail early, before any worker, on a bad scenario
+    with warnings.catch_warnings():  # each worker says its own warnings, once (_warn_once)
+        warnings.simplefilter("ignore")
+        scenario.build()  # fail early, before any worker, on a bad scenario
+    _warm_up(scenario, names)
     directory = Path(out)
     directory.mkdir(parents=True, exist_ok=True)
     count = max(1, min(workers or os.cpu_count() or 1, len(names)))
@@ -245,6 +293,7 @@ def compare(
                     done, _ = wait([jobs[name] for name in pending], timeout=0.2, return_when=FIRST_COMPLETED)
                     pending -= {name for name in pending if jobs[name] in done}
             rows = [jobs[name].result() for name in names]
+        _warn_once(rows)
         add_optimum_ratios(rows)
     finally:
         if manager is not None:

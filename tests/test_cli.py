@@ -422,6 +422,21 @@ def test_compare_table_shows_each_runs_status(comparison):
         assert " ok " not in line
 
 
+def test_compare_says_each_warning_once_on_one_line(tmp_path):
+    """A warning every worker raises (an infeasible path) is one line, naming the controllers, no source line."""
+    _write(tmp_path / "tight.toml", "duration = 0.3\n[trajectory]\ntd = 0.3\n")
+    proc = _run_process(
+        ["compare", "tight.toml", "--controllers", "pd-gravity,slotine-li", "--out", "cmp", "--no-figures"], tmp_path
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if "the bounds will bind" in line]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("elbowsat: warning: every controller: the desired path needs"), lines[0]
+    assert "Warning:" not in proc.stderr and ".py:" not in proc.stderr, proc.stderr
+    rows = json.loads((tmp_path / "cmp" / "comparison.json").read_text())["controllers"]
+    assert all(any("the bounds will bind" in message for message in row["warnings"]) for row in rows)
+
+
 def test_compare_writes_one_run_per_controller(comparison):
     _, out = comparison
     for name in COMPARED:

@@ -344,3 +344,17 @@ def test_the_example_sweep_file_is_the_documented_study() -> None:
     first = next(spec.jobs())
     assert first.scenario["plant"]["torque_limit"] == [13.0, 4.0]  # from planar_elbow_binding
     assert 0.5 <= first.swept["trajectory.qf"][0] <= 2.0 and 0.0 <= first.swept["plant.payload"] <= 2.0
+
+
+def test_a_jobs_warnings_come_back_once_and_the_sweep_names_the_job(tmp_path: Path) -> None:
+    """The worker hands its warnings back; the parent says each once, one line, naming job and controller."""
+    base = {"duration": 0.2, "trajectory": {"td": 0.3}}  # a path the bounds cannot follow: one warning
+    spec = load_sweep({"base": base, "controllers": ["pd-gravity"], "seeds": [0]})
+    job = next(iter(spec.jobs()))
+    outcome = run_job(job)
+    messages = [message for _, message in outcome.warnings]
+    assert len(messages) == len(set(messages)) and any("the bounds will bind" in m for m in messages), messages
+    with pytest.warns(UserWarning) as caught:
+        run_sweep(spec, tmp_path / "out", workers=1, figures=False)
+    said = [str(w.message) for w in caught if "the bounds will bind" in str(w.message)]
+    assert said == [f"job {job.job_id} (pd-gravity): {messages[0]}"]

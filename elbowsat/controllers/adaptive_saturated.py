@@ -38,6 +38,7 @@ as printed, which diverges within milliseconds once the bounds bind.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import fields
 from typing import TYPE_CHECKING, Any, NamedTuple, cast
@@ -48,8 +49,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
-from elbowsat.controllers.kernels import resolve_kernel
+from elbowsat.controllers.kernels import compiling, resolve_kernel
 from elbowsat.controllers.sliding import sliding_errors
+from elbowsat.exceptions import NonFiniteError
 from elbowsat.model_reference import ModelReference, ReferenceMaps
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.regressor import Regressor, make_regressor
@@ -176,7 +178,8 @@ class AdaptiveSaturatedController(Controller):
         self.reset()
         self.kernel = resolve_kernel(kernel) if self.compiled_law else "numpy"
         if self.kernel == "numba":
-            from elbowsat.controllers.compiled_sample import CompiledSample  # imports numba
+            with compiling():
+                from elbowsat.controllers.compiled_sample import CompiledSample  # imports numba
 
             self._compiled = CompiledSample(self)
             if type(self).update is AdaptiveSaturatedController.update:  # a subclass's own update() stays
@@ -195,6 +198,25 @@ class AdaptiveSaturatedController(Controller):
     def _last(self, state: ControllerState) -> None:
         self._snapshot = state
         self._pending = None
+
+    def warm_up(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_d: NDArray[np.float64],
+        v_d: NDArray[np.float64],
+        a_d: NDArray[np.float64],
+    ) -> None:
+        """Compile the numba kernel by one sample off rest, then :meth:`reset` (nothing with numpy).
+
+        See :meth:`Controller.warm_up`.
+        """
+        if self._compiled is None:
+            return
+        moving = np.full(self.nv, 0.1)  # [rad/s] off rest, so that the full law is compiled, not only the rest path
+        with compiling(), contextlib.suppress(NonFiniteError):
+            self.update(q, v + moving, q_d, v_d, a_d)
+        self.reset()
 
     def reset(self) -> None:
         """Restore η = η̇ = η̈ = 0, θ̂ = θ̂(0) and ζ̂ = ζ̂(0)."""

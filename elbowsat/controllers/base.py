@@ -153,6 +153,22 @@ class Controller(ABC):
         """
         return None
 
+    def warm_up(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        q_d: NDArray[np.float64],
+        v_d: NDArray[np.float64],
+        a_d: NDArray[np.float64],
+    ) -> None:
+        """Compile what the first :meth:`update` would compile, before the run's clock starts.
+
+        ``simulate`` calls it before :meth:`reset`, and reports its time as ``compile_time_s``,
+        apart from ``wall_time_s``. The default does nothing; a controller that calls it must leave
+        its initial state as :meth:`reset` makes it. The arguments are those of :meth:`update`.
+        """
+        return None
+
     @classmethod
     def missing_extra(cls) -> str | None:
         """Why the controller cannot run here (an optional extra missing, in one line), or None."""

@@ -14,17 +14,51 @@ and of a recorded run). numba is imported only here, and only when a controller 
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+import logging
 import os
+import threading
+from collections.abc import Iterator
 
 from elbowsat.exceptions import KernelError, MissingExtraError
 
-__all__ = ["KERNELS", "KERNEL_VARIABLE", "numba_available", "resolve_kernel"]
+__all__ = ["COMPILE_NOTICE", "KERNELS", "KERNEL_VARIABLE", "compiling", "numba_available", "resolve_kernel"]
 
 #: Accepted kernel names.
 KERNELS = ("auto", "numba", "numpy")
 #: Environment variable read when no kernel is given.
 KERNEL_VARIABLE = "ELBOWSAT_KERNEL"
+#: What the ``elbowsat`` logger says, once per process, when compiling takes longer than a moment.
+COMPILE_NOTICE = "compiling the numba kernels once (about 20 s); later runs load them from the cache"
+
+_LOG = logging.getLogger("elbowsat")
+_announced = threading.Event()
+
+
+@contextlib.contextmanager
+def compiling(after: float = 0.5) -> Iterator[None]:
+    """A block that may compile numba code: past ``after`` s, log :data:`COMPILE_NOTICE` (once per process).
+
+    The notice is an INFO record of the ``elbowsat`` logger, which the CLI prints as
+    ``elbowsat: compiling ...``; a block that loads the kernels from numba's cache ends before it.
+
+    Args:
+        after: Seconds the block may take before the notice, in s.
+    """
+    timer = threading.Timer(after, _announce)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+
+
+def _announce() -> None:
+    if not _announced.is_set():
+        _announced.set()
+        _LOG.info(COMPILE_NOTICE)
 
 
 def numba_available() -> bool:

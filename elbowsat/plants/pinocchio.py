@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from elbowsat.controllers.kernels import resolve_kernel
+from elbowsat.controllers.kernels import compiling, resolve_kernel
 from elbowsat.plants.base import Plant, friction_torque
 
 __all__ = ["PinocchioPlant", "friction_torque"]
@@ -66,7 +66,8 @@ class PinocchioPlant(Plant):
         self.kernel = resolve_kernel(kernel)
         self._compiled: Any = None
         if self.kernel == "numba":
-            from elbowsat.plants import rk4_kernel  # imports numba
+            with compiling():
+                from elbowsat.plants import rk4_kernel  # imports numba; compiles on a fresh install
 
             self._compiled = rk4_kernel
             self._writable = tuple(np.array(x) for x in (self._lower, self.torque_limit, self.input_scaling))

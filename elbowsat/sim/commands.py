@@ -109,7 +109,7 @@ def _print_summary(metrics: dict[str, Any], out: Path, figures: list[Path]) -> N
         ("limit violations", str(metrics["limit_violations"])),
         ("saturated fraction", vector(metrics["saturated_fraction"])),
         ("diverged", "yes" if metrics["diverged"] else "no"),
-        ("wall time", f"{metrics['wall_time_s']:.2f} s"),
+        ("wall time", f"{metrics['wall_time_s']:.2f} s" + _compile_note(metrics.get("compile_time_s", 0.0))),
         ("status", metrics["status"]),
     ]
     for name, value in rows:
@@ -119,6 +119,11 @@ def _print_summary(metrics: dict[str, Any], out: Path, figures: list[Path]) -> N
     terminal.print(
         f"wrote {out}/: metrics.json, run.npz, scenario.json" + (f" and {len(figures)} figures" if figures else "")
     )
+
+
+def _compile_note(seconds: float) -> str:
+    """`` (+ 19.3 s compiling the kernel)`` when compiling took long enough to matter, else ``""``."""
+    return f" (+ {seconds:.1f} s compiling the kernel, once)" if seconds >= 0.5 else ""
 
 
 def compare_command(args: argparse.Namespace) -> int:

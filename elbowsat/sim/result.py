@@ -164,6 +164,7 @@ class SimulationResult:
             "divergence_reason": self.meta.get("divergence_reason"),
             "diverged_at_s": self.meta.get("diverged_at_s"),
             "wall_time_s": float(self.meta.get("wall_time_s", float("nan"))),
+            "compile_time_s": float(self.meta.get("compile_time_s", 0.0)),
             "interrupted": bool(self.meta.get("interrupted", False)),
             "interrupted_at_s": self.meta.get("interrupted_at_s"),
             "log_every": int(self.meta.get("log_every", 1)),

@@ -196,6 +196,9 @@ def simulate(
     q = as_vector(start.q if q0 is None else q0, model.nq, "q0")
     v = np.zeros(model.nv)
     Lambda = getattr(controller, "Lambda", 0.0)  # r = ṗ for controllers without a Λ
+    warming = time.perf_counter()
+    controller.warm_up(q, v, start.q, start.v, start.a)  # a numba kernel compiles here, off the run's clock
+    compile_time = time.perf_counter() - warming
     controller.reset()
     sensor = plant.sensor
     sensor.reset(dt)
@@ -322,6 +325,7 @@ def simulate(
         "divergence_reason": reason,
         "diverged_at_s": t_stop,
         "wall_time_s": wall,
+        "compile_time_s": compile_time,
         "real_time_factor": (done * dt) / wall if wall > 0 else float("nan"),
         "log_every": log_every,
         "simulated_steps": done,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 import traceback
+import warnings
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -53,6 +54,8 @@ class JobOutcome(NamedTuple):
     row: dict[str, Any]
     error: str | None = None
     analysis: str | None = None
+    #: The warnings the job raised, as (category, message), each once; the parent says them.
+    warnings: tuple[tuple[type[Warning], str], ...] = ()
 
 
 class JobTimeoutError(ElbowsatError, TimeoutError):
@@ -86,6 +89,18 @@ def failed_outcome(job: Job, status: str, message: str, wall: float = float("nan
 
 
 def run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
+    """Run one job, with its warnings caught and handed back in :attr:`JobOutcome.warnings`.
+
+    See :func:`_run_job` for the arguments and the row.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        outcome = _run_job(job, runs_dir)
+    found = tuple(dict.fromkeys((record.category, str(record.message)) for record in caught))
+    return outcome._replace(warnings=found) if found else outcome
+
+
+def _run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
     """Run one job and return its row; never raises.
 
     The ``timeout`` is checked after the build and then at every 1 % of the simulated run (the

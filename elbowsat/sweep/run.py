@@ -13,6 +13,7 @@ import json
 import os
 import shutil
 import time
+import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -197,8 +198,14 @@ def run_sweep(
                 if job.job_id not in table.done
             )
             try:
+                said: set[str] = set()
                 for outcome in backend.run(todo, runs_dir):
                     table.append(outcome.row, outcome.error, outcome.analysis)
+                    for category, message in outcome.warnings:  # once each, naming the job
+                        if message not in said:
+                            said.add(message)
+                            job = f"job {outcome.row.get('job_id')} ({outcome.row.get('controller')})"
+                            warnings.warn(category(f"{job}: {message}"), stacklevel=2)
                     computed += 1
                     if progress is not None:
                         progress(reused + computed, total)
