@@ -4,6 +4,7 @@ The actuators deliver at most Ψ ū on each joint (Ψ the true input scaling of 
 (2)), and the disturbance may take w̄ of it. With the true model of the plant (payload included),
 
 .. math::
+    \tau^{\mathrm{start}}_i = |G_i(q_0)| + \bar w, \qquad
     \tau^{\mathrm{hold}}_i = |G_i(q_f)| + \bar w, \qquad
     \tau^{\mathrm{path}}_i = \max_{t} |(D(q_d) + J_a)\ddot q_d + C(q_d, \dot q_d)\dot q_d + G(q_d)
         + b\,\dot q_d + f_c \tanh(\dot q_d / v_s)|_i + \bar w
@@ -11,7 +12,9 @@ The actuators deliver at most Ψ ū on each joint (Ψ the true input scaling of 
 with the plant's armature J_a and friction b, f_c (zero unless the scenario's ``[plant]`` table
 gives them; the smooth Coulomb term is the Pinocchio engine's, and MuJoCo's ``frictionloss`` is
 close to it), and the margins are ψ_i ū_i − τ_i in N·m. Coulomb friction is zero at rest in the
-smooth model, so it does not help the hold. A negative hold margin means that no controller can hold
+smooth model, so it does not help the hold. A negative start margin means that the arm cannot hold
+its start pose: it falls from the first sample whatever the controller does, and no controller can
+settle it there. A negative hold margin means that no controller can hold
 q_f: the run cannot settle. A negative path margin means that the desired motion asks for more than
 the bounds allow somewhere along the way, so the bounds will bind (the case the paper's design is
 for). Both are computed from the plant the scenario builds, which the controllers do not know.
@@ -42,11 +45,24 @@ class Feasibility(NamedTuple):
         hold: |G_i(q_f)| + w̄, what holding the final configuration needs, shape (nv,).
         path: max over the desired path of |RNEA_i(q_d, q̇_d, q̈_d) + J_a q̈_d + τ_f(q̇_d)| + w̄,
             shape (nv,).
+        start: |G_i(q_0)| + w̄, what holding the start pose at rest needs, shape (nv,); None if not
+            assessed (then taken as feasible).
     """
 
     capacity: NDArray[np.float64]
     hold: NDArray[np.float64]
     path: NDArray[np.float64]
+    start: NDArray[np.float64] | None = None
+
+    @property
+    def start_margin(self) -> NDArray[np.float64]:
+        """Capacity − start in N·m; negative where the start pose cannot be held."""
+        return self.capacity - (self.start if self.start is not None else np.zeros_like(self.capacity))
+
+    @property
+    def start_feasible(self) -> bool:
+        """Whether every joint can hold the start pose at rest."""
+        return bool(np.all(self.start_margin >= 0))
 
     @property
     def hold_margin(self) -> NDArray[np.float64]:
@@ -69,8 +85,17 @@ class Feasibility(NamedTuple):
         return bool(np.all(self.path_margin >= 0))
 
     def warnings(self, joint_names: Sequence[str]) -> list[str]:
-        """One line per infeasibility: the hold first (it keeps a run from settling), then the path."""
+        """One line per infeasibility: the start, the hold (they keep a run from settling), then the path."""
         out = []
+        if not self.start_feasible and self.start is not None:
+            ratio = self.start / self.capacity
+            i = int(np.argmax(ratio))
+            over = [joint_names[k] for k in np.flatnonzero(ratio > 1).tolist()]
+            out.append(
+                f"the arm cannot hold its start pose q0: it needs {self.start[i]:.3g} N·m on joint {joint_names[i]!r},"
+                f" {ratio[i]:.2f} × its ψ·ū = {self.capacity[i]:.3g} N·m (gravity, payload and w̄): it falls from"
+                f" the first sample and no controller can settle it there (joints over: {', '.join(over)})"
+            )
         for label, demand, feasible in (
             ("hold", self.hold, self.hold_feasible),
             ("path", self.path, self.path_feasible),
@@ -100,6 +125,9 @@ class Feasibility(NamedTuple):
             "capacity": self.capacity.tolist(),
             "hold_torque": self.hold.tolist(),
             "path_peak_torque": self.path.tolist(),
+            "start_torque": None if self.start is None else self.start.tolist(),
+            "start_margin": self.start_margin.tolist(),
+            "start_feasible": self.start_feasible,
             "hold_margin": self.hold_margin.tolist(),
             "path_margin": self.path_margin.tolist(),
             "hold_feasible": self.hold_feasible,
@@ -145,4 +173,6 @@ def assess(
         peak = np.maximum(peak, np.abs(tau))
     final = trajectory(horizon).q
     hold = np.abs(np.asarray(pin.computeGeneralizedGravity(model, data, final)))
-    return Feasibility(np.asarray(capacity, dtype=float), hold + disturbance, peak + disturbance)
+    start = np.abs(np.asarray(pin.computeGeneralizedGravity(model, data, trajectory(0.0).q)))
+    capacity = np.asarray(capacity, dtype=float)
+    return Feasibility(capacity, hold + disturbance, peak + disturbance, start + disturbance)

@@ -107,8 +107,24 @@ def test_cli_feasibility_warning_is_one_line_before_the_summary(tmp_path, capfd)
     assert code == 0
     lines = [line for line in err.splitlines() if line.strip()]
     assert "Traceback" not in err
-    assert lines[0].startswith("elbowsat: warning: holding q_f needs")
+    assert lines[0].startswith("elbowsat: warning: the arm cannot hold its start pose q0")
+    assert lines[1].startswith("elbowsat: warning: holding q_f needs")
     assert all(line.startswith("elbowsat: warning: ") for line in lines)
+
+
+def test_a_start_pose_the_bounds_cannot_hold_is_said_so(analytic_elbow: AnalyticElbow):
+    """start = |G(q0)| + w̄ (eq. 53); above ψ ū the warning says the arm cannot hold its start (issue 22)."""
+    data = {"duration": 0.1, "plant": {"torque_limit": [13.0, 0.5]}}
+    scenario = elbowsat.Scenario.from_dict(data)
+    setup = scenario.build()
+    report = scenario.feasibility(setup)
+    q0 = setup.trajectory(0.0).q
+    np.testing.assert_allclose(report.start, np.abs(analytic_elbow.G(q0)) + 0.01, rtol=1e-9)
+    assert not report.start_feasible and report.start_margin[1] < 0 <= report.start_margin[0]
+    first = report.warnings(["shoulder", "elbow"])[0]
+    assert first.startswith("the arm cannot hold its start pose q0") and "joint 'elbow'" in first
+    assert "no controller can settle it" in first
+    assert elbowsat.load_scenario("planar_elbow").feasibility(elbowsat.load_scenario("planar_elbow").build()).start_feasible
 
 
 def test_cli_accepts_a_gain_below_the_printed_lemma1_condition(tmp_path, capfd):
