@@ -1,7 +1,9 @@
 """The docs stay true: their code blocks run, and their claims are checked against what runs.
 
 - every ``python`` block of README.md and docs/*.md runs (in a folder holding ``examples/`` and the
-  appendix's ``arm3.urdf``), except the ones listed in :data:`NOT_RUN` with the reason;
+  appendix's ``arm3.urdf``), except the ones listed in :data:`NOT_RUN` with the reason, and every
+  ``print(...)  # output`` line prints what its comment shows (:func:`same_output`: the numbers as
+  rounded in the comment, ``...`` for anything, prose after `` — ``);
 - every ``toml`` block is a valid scenario that builds, or is marked invalid and fails as shown;
 - every ``elbowsat ...`` line of a ``bash`` block parses with the CLI's own parser;
 - every ``elbowsat: error: ...`` example is the message the code prints for that input;
@@ -14,9 +16,13 @@ from __future__ import annotations
 
 import contextlib
 import io
+import math
 import os
 import re
 import shlex
+import sys
+import tokenize
+import warnings
 from pathlib import Path
 
 import pytest
@@ -77,14 +83,140 @@ def test_blocks_not_run_still_exist():
     assert set(NOT_RUN) <= {_first_line(block) for block in _blocks("python")}
 
 
+def test_blocks_not_run_show_no_unchecked_output():
+    """A block that is not run here shows no output it could get wrong: its comments are ``... — prose``."""
+    for block in _blocks("python"):
+        if _first_line(block) in NOT_RUN:
+            for number, shown in _shown_outputs(block[2]).items():
+                assert shown == "...", f"{_id(block)}+{number}: {shown!r} is not checked; write '... — {shown}'"
+
+
+def test_documented_extras_exist():
+    """Every ``.[extra]`` or ``elbowsat[extra]`` the docs name is an extra of pyproject.toml."""
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+
+    extras = set(
+        tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["optional-dependencies"]
+    )
+    for path in DOCS:
+        for name in re.findall(r"(?:\.|elbowsat)\[([\w,-]+)\]", path.read_text(encoding="utf-8")):
+            assert set(name.split(",")) <= extras, (
+                f"{path.name} names the extra [{name}]; pyproject has {sorted(extras)}"
+            )
+
+
+#: Separates a shown output from the prose that follows it in a ``print(...)  # output — prose`` comment.
+PROSE = " — "
+#: A number as printed by Python or numpy (``3.``, ``1e-05``, ``-0.595``, ``nan``).
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?|nan|inf)")
+#: Relative difference allowed beyond the comment's rounding: the runs are the same bit for bit on one machine
+#: (developer notes, rule 12); another BLAS or CPU changes the last bits, which a closed loop of a few thousand
+#: samples can grow to about 1e-9, far below the 3–4 digits a comment shows.
+RTOL = 1e-6
+
+
+def _shown_outputs(code: str) -> dict[int, str]:
+    """``{line: shown output}`` for each one-line ``print(...)`` of ``code`` with a trailing comment."""
+    shown = {}
+    for token in tokenize.generate_tokens(io.StringIO(code).readline):
+        if token.type != tokenize.COMMENT:
+            continue
+        line = token.line.lstrip()
+        if line.startswith("print(") and token.start[1] > 0:
+            shown[token.start[0]] = token.string[1:].strip().split(PROSE)[0].strip()
+    return shown
+
+
+def _tokens(text: str) -> list[str]:
+    text = re.sub(r"\s+", " ", text.strip())
+    text = re.sub(r"([\[(]) ", r"\1", text)  # numpy pads "[ 1.  2.]"; the comment need not
+    text = re.sub(r" ([\])])", r"\1", text)
+    return [part for part in re.split(f"({_NUMBER.pattern}|\\.\\.\\.| )", text) if part]
+
+
+def _half_unit(number: str) -> float:
+    """Half a unit in the last decimal shown: ``14.80`` → 0.005, ``1.2e-05`` → 5e-07.
+
+    A number without decimals (``6``, ``15.``, ``1.e-05``) is exact: numpy prints ``15.`` only for 15.0.
+    """
+    mantissa, _, exponent = number.lower().partition("e")
+    decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    return 0.5 * 10.0 ** (int(exponent or 0) - decimals) if decimals else 0.0
+
+
+def same_output(shown: str, printed: str) -> bool:
+    """Whether ``printed`` is what the comment ``shown`` says: text equal, numbers as rounded in ``shown``.
+
+    A number of the comment stands for the printed number rounded to the digits it shows (``14.80``
+    for 14.7982), within :data:`RTOL` more; ``...`` stands for any run of tokens.
+    """
+    want, got = _tokens(shown), _tokens(printed)
+
+    def match(i: int, j: int) -> bool:
+        if i == len(want):
+            return j == len(got)
+        if want[i] == "...":
+            return any(match(i + 1, k) for k in range(j, len(got) + 1))
+        if j == len(got):
+            return False
+        a, b = want[i], got[j]
+        if _NUMBER.fullmatch(a) and _NUMBER.fullmatch(b):
+            x, y = float(a), float(b)
+            if math.isnan(x) or math.isnan(y):
+                return math.isnan(x) and math.isnan(y) and match(i + 1, j + 1)
+            close = x == y or abs(x - y) <= _half_unit(a) * (1 + 1e-9) + RTOL * abs(x)
+            return close and match(i + 1, j + 1)
+        return a == b and match(i + 1, j + 1)
+
+    return match(0, 0)
+
+
+@pytest.mark.parametrize(
+    ("shown", "printed", "same"),
+    [
+        ("6 [14.80 3.06] [5. 5.]", "6 [14.79823 3.05914] [5. 5.]", True),
+        ("6 [15. 3.] [1. 1.]", "6 [14.79823 3.05914] [5. 5.]", False),
+        ("(4000, 4) (4000, 3) ...", "(4000, 4) (4000, 3) 0.00012", True),
+        ("[0.595 7.328 0.568]", "[0.5951 7.3279 0.5684]", True),
+        ("[1. 7.33 1.]", "[0.5951 7.3279 0.5684]", False),
+        ("True 0.007", "True 0.0070000001", True),
+        ("2 2 ('shoulder', 'elbow') [13. 4.]", "2 2 ('shoulder', 'elbow') [13.  4.]", True),
+        ("False", "True", False),
+    ],
+)
+def test_same_output_reads_a_comment_as_rounded(shown, printed, same):
+    assert same_output(shown, printed) is same
+
+
 @pytest.mark.parametrize("block", [b for b in _blocks("python") if _first_line(b) not in NOT_RUN], ids=_id)
 def test_python_blocks_run(block, workdir, monkeypatch):
+    """Each block runs, and each ``print(...)  # output`` prints what its comment shows (its first call)."""
     path, line, code = block
     monkeypatch.chdir(workdir)
     monkeypatch.setenv("MPLBACKEND", "Agg")
-    namespace = {"elbowsat": elbowsat, "__name__": "__docs__"}
-    with contextlib.redirect_stdout(io.StringIO()):
-        exec(compile(code, f"{path.name}:{line}", "exec"), namespace)  # the docs' own code
+    filename = f"{path.name}:{line}"
+    printed: dict[int, str] = {}
+
+    def record(*args, **kwargs) -> None:
+        caller = sys._getframe(1)
+        text = io.StringIO()
+        print(*args, **{**kwargs, "file": text})
+        if caller.f_code.co_filename == filename:
+            printed.setdefault(caller.f_lineno, text.getvalue())
+
+    namespace = {"elbowsat": elbowsat, "__name__": "__docs__", "print": record}
+    with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        exec(compile(code, filename, "exec"), namespace)  # the docs' own code
+    unstable = [str(w.message) for w in caught if issubclass(w.category, elbowsat.SamplingMarginWarning)]
+    assert not unstable, f"{filename}: the docs' own gains break a sampling margin: {unstable[0]}"
+    for number, shown in _shown_outputs(code).items():
+        where = f"{path.name}:{line + number}"
+        assert number in printed, f"{where}: the print with a shown output did not run"
+        assert same_output(shown, printed[number]), f"{where}: shows {shown!r}, prints {printed[number].strip()!r}"
 
 
 @pytest.mark.parametrize("block", _blocks("toml"), ids=_id)
@@ -228,3 +360,66 @@ def test_help_lists_controllers_and_shipped_scenarios(capsys):
         out = capsys.readouterr().out
         for name in [*elbowsat.CONTROLLERS, *shipped_scenarios()]:
             assert name in out, (command, name)
+
+
+def test_replay_md_states_the_default_panda_comparison():
+    from elbowsat.controllers.base import Controller
+    from elbowsat.sim.loading import COMPARISON_DEFAULTS, load_comparison_scenario
+
+    text = " ".join(_doc("replay.md").split())
+    claim = re.search(
+        r"the `(\w+)` scenario, ([\d.]+) s, every controller that runs without the `mpc` extra: (\d+); with it, (\d+)",
+        text,
+    )
+    assert claim, "the sentence on the default Panda comparison moved"
+    needs_mpc = [
+        cls
+        for cls in elbowsat.CONTROLLERS.values()
+        if cls.missing_extra.__func__ is not Controller.missing_extra.__func__
+    ]
+    scenario = load_comparison_scenario(robot="panda")
+    assert claim.group(1) == COMPARISON_DEFAULTS["panda"]
+    assert float(claim.group(2)) == scenario.duration
+    assert int(claim.group(3)) == len(elbowsat.CONTROLLERS) - len(needs_mpc)
+    assert int(claim.group(4)) == len(elbowsat.CONTROLLERS)
+
+
+def test_package_lookup_is_described_alike():
+    """bring-your-own-urdf.md and replay.md give the one rule of elbowsat.viz.meshes, in its order."""
+    for name in ("bring-your-own-urdf.md", "replay.md"):
+        text = " ".join(_doc(name).split())
+        places = [
+            text.find(p)
+            for p in ("ROS_PACKAGE_PATH", "example-robot-data's share folder", "every ancestor of the URDF's folder")
+        ]
+        assert -1 not in places and places == sorted(places), name
+
+
+def test_api_md_reference_names_each_entry_once():
+    """No entry of api.md's reference is repeated or cut into another (issue 22, item 5)."""
+    reference = _doc("api.md").split("## Reference", 1)[1]
+    entries = re.findall(r"^- `([\w.]+)\(", reference, re.M)
+    assert len(entries) == len(set(entries)), sorted(e for e in entries if entries.count(e) > 1)
+    lines = [line.strip() for line in reference.splitlines() if len(line.strip()) > 40]
+    assert len(lines) == len(set(lines)), sorted({line for line in lines if lines.count(line) > 1})
+    for signature in re.findall(r"`(\w+\([^`]*\)) ->", reference):  # and no signature is said twice
+        assert reference.count(f"`{signature} ->") == 1, signature
+
+
+def test_the_generic_default_disturbance_is_stated_as_computed():
+    from elbowsat.controllers.gains import smallest_effective_inertia
+    from elbowsat.sim.scenario import DEFAULT_DISTURBANCE_ACCELERATION, default_disturbance
+
+    for name in ("scenarios.md", "bring-your-own-urdf.md"):
+        text = " ".join(_doc(name).split())
+        claim = re.search(r"w̄ = min\(([\d.]+) N·m, ([\d.]+) rad/s² × the smallest effective inertia", text)
+        assert claim, name
+        assert (float(claim.group(1)), float(claim.group(2))) == (0.01, DEFAULT_DISTURBANCE_ACCELERATION), name
+    model = elbowsat.load_robot(ROOT / "examples" / "three_link.urdf").model
+    expected = min(0.01, DEFAULT_DISTURBANCE_ACCELERATION * float(min(smallest_effective_inertia(model))))
+    assert default_disturbance(model) == expected
+    assert (
+        elbowsat.Scenario.from_dict({"robot": str(ROOT / "examples" / "three_link.urdf")}).build().plant.disturbance
+        == expected
+    )
+

@@ -124,7 +124,8 @@ def test_a_start_pose_the_bounds_cannot_hold_is_said_so(analytic_elbow: Analytic
     first = report.warnings(["shoulder", "elbow"])[0]
     assert first.startswith("the arm cannot hold its start pose q0") and "joint 'elbow'" in first
     assert "no controller can settle it" in first
-    assert elbowsat.load_scenario("planar_elbow").feasibility(elbowsat.load_scenario("planar_elbow").build()).start_feasible
+    scenario = elbowsat.load_scenario("planar_elbow")
+    assert scenario.feasibility(scenario.build()).start_feasible
 
 
 def test_cli_accepts_a_gain_below_the_printed_lemma1_condition(tmp_path, capfd):

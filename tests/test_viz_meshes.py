@@ -67,3 +67,18 @@ def test_mesh_uris_of_panda(kind):
     assert uris and all(uri.startswith("package://example-robot-data/") for uri in uris)
     assert all(uri.endswith(".dae" if kind == "visual" else ".stl") for uri in uris)
     assert missing_meshes(urdf, kind) == []
+
+
+def test_robot_geometry_resolves_package_uris_as_the_replay_does(tmp_path, recwarn):
+    """``Robot.visual_model`` finds the meshes of a copied URDF by the same rule (issue 22, item 4)."""
+    import shutil
+
+    import elbowsat
+
+    copy = tmp_path / "elsewhere" / "ur5.urdf"
+    copy.parent.mkdir()
+    shutil.copy(example_robot_data_dir() / "example-robot-data/robots/ur_description/urdf/ur5_robot.urdf", copy)
+    assert missing_meshes(copy) == []
+    robot = elbowsat.load_robot(copy)
+    assert robot.visual_model.ngeoms > 0
+    assert not [w for w in recwarn if "meshes" in str(w.message)]
