@@ -43,7 +43,7 @@ from elbowsat.saturation import saturate
 from elbowsat.sim import Scenario, default_scenario, load_scenario
 from elbowsat.sim.result import SimulationResult, load_result
 from elbowsat.sim.simulation import simulate
-from elbowsat.trajectories import Cubic, Quintic, Reference, Trajectory
+from elbowsat.trajectories import Cubic, FileTrajectory, Quintic, Reference, Trajectory, Waypoints
 
 __all__ = [
     "CONTROLLERS",
@@ -59,6 +59,7 @@ __all__ = [
     "ElbowsatError",
     "ElbowsatWarning",
     "FeasibilityWarning",
+    "FileTrajectory",
     "InvalidGainError",
     "LiteralAdaptiveSaturatedController",
     "ModelReference",
@@ -83,6 +84,7 @@ __all__ = [
     "Trajectory",
     "TrajectoryError",
     "UnknownRobotError",
+    "Waypoints",
     "__version__",
     "base_parameters",
     "default_scenario",

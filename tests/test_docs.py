@@ -423,3 +423,10 @@ def test_the_generic_default_disturbance_is_stated_as_computed():
         == expected
     )
 
+
+def test_documented_spline_error_is_the_real_one(elbow):
+    from elbowsat.trajectories import Waypoints
+
+    with pytest.raises(elbowsat.TrajectoryError) as caught:
+        Waypoints(elbow.model, [0.0, 0.1, 2.0], [[0.0, 0.0], [0.0, 3.0], [0.0, 3.1]])
+    assert str(caught.value) == _documented_error("the spline takes joint")

@@ -105,7 +105,8 @@ def test_unknown_controller_lists_the_valid_ones():
 
 
 def test_unknown_trajectory_kind_lists_the_valid_ones():
-    with pytest.raises(ScenarioError, match=r"unknown trajectory\.kind 'linear': choose one of 'cubic', 'quintic'"):
+    valid = "'cubic', 'file', 'quintic', 'waypoints'"
+    with pytest.raises(ScenarioError, match=rf"unknown trajectory\.kind 'linear': choose one of {valid}"):
         Scenario.from_dict({"trajectory": {"kind": "linear"}})
 
 

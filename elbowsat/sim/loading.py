@@ -65,4 +65,7 @@ def load_scenario(
     except OSError as exc:
         raise ScenarioError(f"cannot read scenario {file}: {exc.strerror or exc}") from exc
     data = parse_toml(text, str(file))
+    trajectory = data.get("trajectory")
+    if isinstance(trajectory, dict) and isinstance(trajectory.get("path"), str):  # relative to the scenario file
+        trajectory["path"] = str((file.parent / Path(trajectory["path"]).expanduser()).resolve())
     return Scenario.from_dict(data, robot=robot, controller=controller)

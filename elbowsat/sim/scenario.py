@@ -34,9 +34,9 @@ from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.plants import Plant, build_plant
 from elbowsat.plants.factory import check_realism
 from elbowsat.sim.result import DEFAULT_SETTLE_TOLERANCE, SimulationResult
-from elbowsat.sim.schema import TABLES, TOP, check_keys, check_type, parse_toml
+from elbowsat.sim.schema import TABLES, TOP, TRAJECTORY_KINDS, check_keys, check_trajectory_keys, check_type, parse_toml
 from elbowsat.sim.simulation import simulate
-from elbowsat.trajectories import TRAJECTORIES
+from elbowsat.trajectories import TRAJECTORIES, FileTrajectory, Trajectory, Waypoints
 from elbowsat.trajectories.default_move import default_move
 from elbowsat.trajectories.point_to_point import PointToPoint
 
@@ -49,7 +49,7 @@ class Setup(NamedTuple):
     robot: Robot
     controller: Controller
     plant: Plant
-    trajectory: PointToPoint
+    trajectory: Trajectory
 
 
 @dataclass(frozen=True)
@@ -112,6 +112,11 @@ class Scenario:
                     check_keys(value, table, f"{key}.")
                     for sub, item in value.items():
                         check_type(f"{key}.{sub}", item, table[sub])
+                    default_kind = merged.get(key, {}).get("kind", "cubic")
+                    if key == "trajectory" and TRAJECTORY_KINDS.get(value.get("kind", default_kind)) != (
+                        TRAJECTORY_KINDS.get(default_kind)
+                    ):  # another family of motion: the default's q0, qf, td do not carry over
+                        merged[key] = {}
                     merged.setdefault(key, {}).update(value)
                 else:
                     merged[key] = dict(value)
@@ -189,11 +194,7 @@ class Scenario:
                 raise ScenarioError(
                     f"scenario key 'controller.{key}' is an empty list: give a number, or one number per entry"
                 )
-        kind = self.data["trajectory"]["kind"]
-        if kind not in TRAJECTORIES:
-            raise ScenarioError(
-                f"unknown trajectory.kind {kind!r}: choose one of {format_choices(sorted(TRAJECTORIES))}"
-            )
+        check_trajectory_keys(self.data["trajectory"])
         check_realism(self.data["plant"], self.data.get("sensor", {}), self.dt)
 
     def to_dict(self) -> dict[str, Any]:
@@ -233,8 +234,16 @@ class Scenario:
         for key in ("q0", "qf"):
             if key in traj:
                 _check_in_limits(robot, f"trajectory.{key}", traj[key])
-        q0, qf = default_move(robot.model) if "q0" not in traj or "qf" not in traj else (None, None)
-        trajectory = TRAJECTORIES[traj["kind"]](robot.model, traj.get("q0", q0), traj.get("qf", qf), float(traj["td"]))
+        trajectory: Trajectory
+        if traj["kind"] == "waypoints":
+            trajectory = Waypoints(robot.model, traj["times"], traj["points"], where="trajectory")
+        elif traj["kind"] == "file":
+            trajectory = FileTrajectory(robot.model, traj["path"])
+        else:
+            q0, qf = default_move(robot.model) if "q0" not in traj or "qf" not in traj else (None, None)
+            trajectory = TRAJECTORIES[traj["kind"]](
+                robot.model, traj.get("q0", q0), traj.get("qf", qf), float(traj["td"])
+            )
         spec = {**plant_spec, "disturbance": plant_spec.get("disturbance", default_disturbance(robot.model))}
         plant = build_plant(robot, spec, self.data.get("sensor", {}), seed=self.seed, dt=self.dt)
         try:
@@ -253,8 +262,9 @@ class Scenario:
     def resolved(self, setup: Setup) -> dict[str, Any]:
         """The scenario as plain values with the trajectory's q0 and qf filled in (generic defaults)."""
         data = self.to_dict()
-        data["trajectory"]["q0"] = setup.trajectory.q0.tolist()
-        data["trajectory"]["qf"] = setup.trajectory.qf.tolist()
+        if isinstance(setup.trajectory, PointToPoint):
+            data["trajectory"]["q0"] = setup.trajectory.q0.tolist()
+            data["trajectory"]["qf"] = setup.trajectory.qf.tolist()
         data["plant"]["disturbance"] = setup.plant.disturbance
         return data
 

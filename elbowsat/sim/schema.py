@@ -22,7 +22,19 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["KINDS", "OUTPUT", "PLANT", "SENSOR", "TABLES", "TOP", "TRAJECTORY", "parse_toml", "scenario_keys"]
+__all__ = [
+    "KINDS",
+    "OUTPUT",
+    "PLANT",
+    "SENSOR",
+    "TABLES",
+    "TOP",
+    "TRAJECTORY",
+    "TRAJECTORY_KINDS",
+    "check_trajectory_keys",
+    "parse_toml",
+    "scenario_keys",
+]
 
 #: Top-level keys and their kinds ("table" for a TOML table).
 TOP = {
@@ -43,7 +55,22 @@ TOP = {
 #: ``[output]``: what a run records.
 OUTPUT = {"log_every": "integer"}
 #: ``[trajectory]``: the reference move.
-TRAJECTORY = {"kind": "string", "q0": "vector", "qf": "vector", "td": "number"}
+TRAJECTORY = {
+    "kind": "string",
+    "q0": "vector",
+    "qf": "vector",
+    "td": "number",
+    "times": "vector",
+    "points": "rows",
+    "path": "string",
+}
+#: The ``[trajectory]`` keys of each ``kind`` besides ``kind``: (required, optional).
+TRAJECTORY_KINDS = {
+    "cubic": ((), ("q0", "qf", "td")),
+    "quintic": ((), ("q0", "qf", "td")),
+    "waypoints": (("times", "points"), ()),
+    "file": (("path",), ()),
+}
 #: ``[plant]``: the simulated arm and its actuators.
 PLANT = {
     "torque_limit": "diagonal",
@@ -76,6 +103,7 @@ KINDS = {
     "vector": "a list of numbers",
     "diagonal": "a number or a list of numbers",
     "strings": "a list of strings",
+    "rows": "a list of lists of numbers",
     "table": "a table",
 }
 
@@ -143,11 +171,30 @@ def check_type(key: str, value: Any, kind: str) -> None:
         "vector": isinstance(value, list) and all(_is_number(x) for x in value),
         "diagonal": _is_number(value) or (isinstance(value, list) and all(_is_number(x) for x in value)),
         "strings": isinstance(value, list) and all(isinstance(x, str) for x in value),
+        "rows": isinstance(value, list) and all(isinstance(r, list) and all(map(_is_number, r)) for r in value),
         "table": isinstance(value, dict),
     }
     if not checks[kind]:
         raise ScenarioError(f"scenario key {key!r} must be {KINDS[kind]}, got {value!r}")
-    if kind in ("number", "vector", "diagonal") and not np.all(np.isfinite(np.asarray(value, dtype=float))):
+    finite = [x for row in value for x in row] if kind == "rows" else value
+    if kind in ("number", "vector", "diagonal", "rows") and not np.all(np.isfinite(np.asarray(finite, dtype=float))):
         raise ScenarioError(f"scenario key {key!r} must be finite (TOML's inf and nan are refused), got {value!r}")
-    if kind == "vector" and not value:
+    if kind in ("vector", "rows") and not value:
         raise ScenarioError(f"scenario key {key!r} must be a non-empty list of numbers, got []")
+
+
+def check_trajectory_keys(table: Mapping[str, Any]) -> None:
+    """Refuse an unknown ``trajectory.kind``, a key that the kind does not take, or a required key left out."""
+    kind = table.get("kind", "cubic")
+    if kind not in TRAJECTORY_KINDS:
+        raise ScenarioError(
+            f"unknown trajectory.kind {kind!r}: choose one of {format_choices(sorted(TRAJECTORY_KINDS))}"
+        )
+    required, optional = TRAJECTORY_KINDS[kind]
+    for key in table:
+        if key != "kind" and key not in required + optional:
+            takes = format_choices(list(required + optional))
+            raise ScenarioError(f"trajectory.{key} does not apply to kind = {kind!r}, which takes {takes}")
+    missing = [key for key in required if key not in table]
+    if missing:
+        raise ScenarioError(f"trajectory kind = {kind!r} needs {format_choices([f'trajectory.{k}' for k in missing])}")
