@@ -57,7 +57,7 @@ def _run(robot: str) -> dict[str, Any]:
     row: dict[str, Any] = {"robot": robot, "label": _label(robot)}
     locked: list[str] = []
     try:
-        loaded = elbowsat.load_robot(robot)
+        loaded = elbowsat.load_robot(robot, mimic="refuse")  # the zoo says which it locked
     except ElbowsatError as exc:
         mimic = _MIMIC.search(str(exc))
         if mimic is None:
@@ -129,9 +129,9 @@ def _page(rows: list[dict[str, Any]], seconds: float) -> str:
         "the generic move (from the middle of each joint's range by up to 0.5 rad, inside both ends, in 2 s;",
         "6 s in all), dt = 1 ms, Ψ = I, the default disturbance",
         "([theory.md](theory.md#the-plant)); planar_elbow, ur5 and panda run their shipped scenarios",
-        "(Section 4, and the 2-kg payload moves). Multi-legged robots load as fixed trees. A URDF with mimic",
-        "joints is refused by `load_robot` with the list to lock; the zoo locks them, as the message says,",
-        "and runs it.",
+        "(Section 4, and the 2-kg payload moves). Multi-legged robots load as fixed trees. `load_robot` locks",
+        "a URDF's mimic joints by default; the zoo asks it to refuse them (`mimic=\"refuse\"`), so that the",
+        "label can say how many it locked, then locks them, as the message says, and runs it.",
         "",
         f"**{len(ran)} arms ran: {settled} settled, {flagged} not settled with a pre-run warning that names the"
         f" infeasibility, {failed} failed (not settled and not explained); {diverged} diverged.**"

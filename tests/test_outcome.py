@@ -139,13 +139,6 @@ def test_cli_accepts_a_gain_below_the_printed_lemma1_condition(tmp_path, capfd):
 
 
 URDF_CASES = {
-    "mimic": (
-        lambda t: t.replace(
-            '<axis xyz="0 -1 0"/>\n    <limit effort="4.0"',
-            '<axis xyz="0 -1 0"/>\n    <mimic joint="shoulder" multiplier="1.0"/>\n    <limit effort="4.0"',
-        ),
-        ("mimic joints ['elbow']", "locked_joints"),
-    ),
     "negative mass": (
         lambda t: t.replace('<mass value="1.0"/>', '<mass value="-1.0"/>', 1),
         ("link 'link1'", "mass -1"),

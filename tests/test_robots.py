@@ -226,3 +226,56 @@ def test_error_messages_are_one_line(tmp_path, continuous_elbow_urdf):
         text = str(error)
         assert text
         assert "\n" not in text, text
+
+
+def _mimic_arm(tmp_path):
+    """The elbow with a third link whose joint ``finger`` mimics ``elbow`` (as a gripper's second finger does)."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "robots" / "planar_elbow.urdf").read_text(encoding="utf-8")
+    finger = """
+  <joint name="finger" type="revolute">
+    <parent link="link2"/><child link="finger_link"/><origin xyz="0.1 0 0"/><axis xyz="0 -1 0"/>
+    <mimic joint="elbow" multiplier="1.0"/>
+    <limit effort="1.0" lower="-1" upper="1" velocity="1"/>
+  </joint>
+  <link name="finger_link">
+    <inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+  </link>
+</robot>"""
+    path = tmp_path / "mimic_arm.urdf"
+    path.write_text(text.replace("</robot>", finger), encoding="utf-8")
+    return path
+
+
+def test_mimic_joints_are_locked_by_default_with_one_warning(tmp_path):
+    with pytest.warns(elbowsat.ElbowsatWarning) as caught:
+        robot = elbowsat.load_robot(_mimic_arm(tmp_path))
+    messages = [str(w.message) for w in caught if "mimic" in str(w.message)]
+    assert len(messages) == 1 and "\n" not in messages[0]
+    assert "locked its mimic joints ['finger']" in messages[0] and 'mimic_joints = "refuse"' in messages[0]
+    assert robot.joint_names == ("shoulder", "elbow") and robot.locked_joints == ("finger",)
+
+
+def test_mimic_joints_can_be_refused(tmp_path):
+    with pytest.raises(RobotError, match=r"mimic_arm.urdf has mimic joints \['finger'\]: .*locked_joints"):
+        elbowsat.load_robot(_mimic_arm(tmp_path), mimic="refuse")
+    with pytest.raises(RobotError, match=r"mimic must be one of 'lock', 'refuse', got 'keep'"):
+        elbowsat.load_robot(_mimic_arm(tmp_path), mimic="keep")
+
+
+def test_a_scenario_locks_or_refuses_mimic_joints(tmp_path, capfd):
+    from elbowsat.cli import main
+
+    urdf = _mimic_arm(tmp_path)
+    ok = main(["simulate", "--robot", str(urdf), "--out", str(tmp_path / "locked"), "--no-figures"])
+    _, err = capfd.readouterr()
+    warned = [line for line in err.splitlines() if "mimic" in line]
+    assert ok == 0 and len(warned) == 1 and warned[0].startswith("elbowsat: warning: mimic_arm.urdf: locked its")
+    (tmp_path / "refuse.toml").write_text(f'robot = "{urdf}"\nmimic_joints = "refuse"\n', encoding="utf-8")
+    refused = main(["simulate", str(tmp_path / "refuse.toml"), "--out", str(tmp_path / "run"), "--no-figures"])
+    _, err = capfd.readouterr()
+    assert refused == 2 and err.strip().startswith("elbowsat: error: mimic_arm.urdf has mimic joints ['finger']")
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(elbowsat.ScenarioError, match="'mimic_joints' must be one of 'lock', 'refuse'"):
+        elbowsat.Scenario.from_dict({"mimic_joints": "ignore"})

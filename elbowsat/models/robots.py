@@ -23,7 +23,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._validation import as_vector, format_choices, readonly
-from elbowsat.exceptions import RobotError, UnknownRobotError
+from elbowsat.exceptions import ElbowsatWarning, RobotError, UnknownRobotError
 
 __all__ = ["ROBOTS", "Robot", "RobotSpec", "example_robot_data_dir", "load_robot", "robots_dir"]
 
@@ -191,6 +191,7 @@ def load_robot(
     torque_limit: ArrayLike | None = None,
     locked_joints: Sequence[str] | None = None,
     tip_frame: str | None = None,
+    mimic: str = "lock",
 ) -> Robot:
     """Load a registered robot or any fixed-base URDF arm.
 
@@ -202,6 +203,9 @@ def load_robot(
             registered robot, the default is its own list.
         tip_frame: End-effector frame, for payloads. Default: the registered one, else the last
             frame of the model.
+        mimic: What to do with the URDF's mimic joints that are not locked already: ``"lock"``
+            them at their neutral value, with one :class:`~elbowsat.ElbowsatWarning` naming them
+            (the default), or ``"refuse"`` the URDF with a :class:`RobotError`.
 
     Returns:
         The loaded :class:`Robot`.
@@ -242,7 +246,7 @@ def load_robot(
 
     model = _parse_urdf(urdf_path)
     _check_fixed_base(model, urdf_path)
-    _check_mimic(urdf_path, locked)
+    locked = _mimic_joints(urdf_path, locked, mimic)
     _check_inertias(model, urdf_path)
     _check_limits(model, urdf_path)
     if locked:
@@ -292,24 +296,42 @@ def _check_fixed_base(model: pin.Model, urdf_path: Path) -> None:
         )
 
 
-def _check_mimic(urdf_path: Path, locked: Sequence[str]) -> None:
-    """Refuse mimic joints that are not locked: each joint of the paper's arm has its own actuator."""
+#: What ``load_robot(mimic=...)`` does with the mimic joints it finds.
+MIMIC_CHOICES = ("lock", "refuse")
+
+
+def _mimic_joints(urdf_path: Path, locked: tuple[str, ...], mimic: str) -> tuple[str, ...]:
+    """``locked`` with the URDF's unlocked mimic joints added (said in one warning), or a refusal.
+
+    Each joint of the paper's arm has its own actuator; a joint that mimics another has none.
+    """
     import xml.etree.ElementTree as ET
 
+    if mimic not in MIMIC_CHOICES:
+        raise RobotError(f"mimic must be one of {format_choices(MIMIC_CHOICES)}, got {mimic!r}")
     try:
         root = ET.parse(urdf_path).getroot()
     except ET.ParseError:  # Pinocchio parsed it; leave its own reading in charge
-        return
-    mimic = [
+        return locked
+    found = [
         str(joint.get("name"))
         for joint in root.iter("joint")
         if joint.find("mimic") is not None and joint.get("name") not in locked and joint.get("type") != "fixed"
     ]
-    if mimic:
+    if not found:
+        return locked
+    if mimic == "refuse":
         raise RobotError(
-            f"{urdf_path.name} has mimic joints {mimic}: elbowsat needs independently actuated joints;"
-            f" lock them (locked_joints = {mimic}) or remove their <mimic> tags"
+            f"{urdf_path.name} has mimic joints {found}: elbowsat needs independently actuated joints;"
+            f' lock them (locked_joints = {found}, or mimic_joints = "lock") or remove their <mimic> tags'
         )
+    warnings.warn(
+        f"{urdf_path.name}: locked its mimic joints {found} at their neutral value (a joint that mimics another"
+        f' has no actuator of its own); mimic_joints = "refuse" refuses such a URDF instead',
+        ElbowsatWarning,
+        stacklevel=3,
+    )
+    return (*locked, *found)
 
 
 def _link_of(model: pin.Model, joint: int) -> str:

@@ -30,7 +30,7 @@ from elbowsat.controllers.base import Controller
 from elbowsat.exceptions import ElbowsatError, FeasibilityWarning, ScenarioError, ShapeError
 from elbowsat.feasibility import Feasibility, assess
 from elbowsat.models.regressor import Regressor
-from elbowsat.models.robots import ROBOTS, Robot, load_robot
+from elbowsat.models.robots import MIMIC_CHOICES, ROBOTS, Robot, load_robot
 from elbowsat.plants import Plant, build_plant
 from elbowsat.plants.factory import check_realism
 from elbowsat.sim.result import DEFAULT_SETTLE_TOLERANCE, SimulationResult
@@ -195,6 +195,11 @@ class Scenario:
                     f"scenario key 'controller.{key}' is an empty list: give a number, or one number per entry"
                 )
         check_trajectory_keys(self.data["trajectory"])
+        mimic = self.data.get("mimic_joints", "lock")
+        if mimic not in MIMIC_CHOICES:
+            raise ScenarioError(
+                f"scenario key 'mimic_joints' must be one of {format_choices(MIMIC_CHOICES)}, got {mimic!r}"
+            )
         check_realism(self.data["plant"], self.data.get("sensor", {}), self.dt)
 
     def to_dict(self) -> dict[str, Any]:
@@ -214,6 +219,7 @@ class Scenario:
                 torque_limit=self.data["plant"].get("torque_limit"),
                 locked_joints=self.data.get("locked_joints"),
                 tip_frame=self.data.get("tip_frame"),
+                mimic=self.data.get("mimic_joints", "lock"),
             )
         except ShapeError as exc:  # the override's length: name the scenario key
             raise ScenarioError(f"plant.{exc}") from exc

@@ -45,6 +45,7 @@ TOP = {
     "seed": "integer",
     "settle_tolerance": "number",
     "locked_joints": "strings",
+    "mimic_joints": "string",
     "tip_frame": "string",
     "trajectory": "table",
     "plant": "table",
