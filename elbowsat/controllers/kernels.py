@@ -37,15 +37,19 @@ _announced = threading.Event()
 
 
 @contextlib.contextmanager
-def compiling(after: float = 0.5) -> Iterator[None]:
+def compiling(after: float = 3.0) -> Iterator[None]:
     """A block that may compile numba code: past ``after`` s, log :data:`COMPILE_NOTICE` (once per process).
 
     The notice is an INFO record of the ``elbowsat`` logger, which the CLI prints as
-    ``elbowsat: compiling ...``; a block that loads the kernels from numba's cache ends before it.
+    ``elbowsat: compiling ...``. numba is imported before the clock starts (1–1.5 s, more on a
+    shared machine, and no compiling), so that a block that only loads the kernels from numba's
+    cache (about 1 s) ends before the notice, and a compilation (15–20 s) is announced early in it.
 
     Args:
         after: Seconds the block may take before the notice, in s.
     """
+    if numba_available():
+        import numba  # noqa: F401  (importing it is not compiling)
     timer = threading.Timer(after, _announce)
     timer.daemon = True
     timer.start()
