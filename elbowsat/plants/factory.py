@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -11,6 +11,7 @@ from elbowsat._validation import format_choices
 from elbowsat.exceptions import InvalidGainError, ScenarioError, ShapeError
 from elbowsat.models.robots import Robot
 from elbowsat.plants.base import DEFAULT_COULOMB_WIDTH, Plant
+from elbowsat.plants.end_stop import check_end_stops
 from elbowsat.plants.mujoco import MujocoPlant
 from elbowsat.plants.pinocchio import PinocchioPlant
 from elbowsat.plants.sensor import VELOCITY_MODES, Sensor, check_cutoff
@@ -85,7 +86,12 @@ def build_plant(robot: Robot, plant: Mapping[str, Any], sensor: Mapping[str, Any
             raise ScenarioError(
                 f"plant.{key} must have {robot.nv} entries for {robot.name} (nv = {robot.nv}), got {len(value)}"
             )
-    cls = ENGINES[plant.get("engine", "pinocchio")]
+    cls: Callable[..., Plant] = ENGINES[plant.get("engine", "pinocchio")]  # both engines take joint_limits
+    joint_limits = str(plant.get("joint_limits", "free"))
+    try:
+        check_end_stops(joint_limits, dt, int(plant.get("substeps", 1)))
+    except InvalidGainError as exc:
+        raise ScenarioError(str(exc)) from exc
     try:
         return cls(
             robot,
@@ -101,6 +107,7 @@ def build_plant(robot: Robot, plant: Mapping[str, Any], sensor: Mapping[str, Any
             armature=plant.get("armature", 0.0),
             sensor=sensor_model,
             delay=int(plant.get("delay", 0)),
+            joint_limits=joint_limits,
         )
     except ShapeError as exc:
         raise ScenarioError(f"plant.{exc}") from exc

@@ -8,7 +8,9 @@ How the URDF is read (so that MuJoCo's model is the one Pinocchio reads, to roun
   or dropped), and ``fusestatic="true"``: a body welded to its parent is merged into it, its
   inertia added exactly (as Pinocchio's model does with fixed joints), which saves MuJoCo a
   quarter of its step on Panda; the mass matrices agree to 1e-12 (``tests/test_mujoco.py``);
-- joint limits are not constraints (``limited = false``): the Pinocchio plant has none either;
+- joint limits are not constraints (``limited = false``), as in the Pinocchio plant, unless
+  ``joint_limits = "stop"``: then every joint with a finite range is ``limited`` and MuJoCo's own
+  limit constraint holds it (:mod:`elbowsat.plants.end_stop`);
 - MuJoCo's auto-reset is off, so that a non-finite state reaches the simulator's divergence check
   instead of being silently reset to the home configuration;
 - the joints the robot locks become ``fixed`` joints (at their neutral value 0, where Pinocchio's
@@ -37,6 +39,7 @@ from numpy.typing import NDArray
 
 from elbowsat.exceptions import MissingExtraError, RobotError
 from elbowsat.plants.base import Plant
+from elbowsat.plants.end_stop import check_end_stops
 
 __all__ = ["MissingExtraError", "MujocoPlant", "import_mujoco", "mujoco_spec"]
 
@@ -103,8 +106,11 @@ class MujocoPlant(Plant):
 
     engine = "mujoco"
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, joint_limits: str = "free", **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
+        check_end_stops(joint_limits, 0.0, 1)
+        #: ``"free"`` (joints pass their URDF range) or ``"stop"`` (MuJoCo's limit constraint).
+        self.joint_limits = joint_limits
         mujoco = import_mujoco()
         self._mujoco = mujoco
         robot, model = self.robot, self.robot.model
@@ -114,8 +120,10 @@ class MujocoPlant(Plant):
         missing = [name for name in names if name not in joints]
         if missing:
             raise RobotError(f"MuJoCo's model of {robot.urdf_path} lacks the joints {missing}")
+        stops = joint_limits == "stop"
         for joint in spec.joints:
-            joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+            ranged = stops and joint.range[0] < joint.range[1]
+            joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE if ranged else mujoco.mjtLimited.mjLIMITED_FALSE
         for i, name in enumerate(names, start=1):
             k = model.idx_vs[i]
             joints[name].damping = [float(self.viscous_friction[k]), 0.0, 0.0]  # linear term only
@@ -130,14 +138,9 @@ class MujocoPlant(Plant):
             body.mass, body.ipos, body.inertia = self.payload, np.zeros(3), np.zeros(3)  # a point mass
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
         flags = mujoco.mjtDisableBit
-        unused: tuple[str, ...] = (
-            "mjDSBL_CONTACT",
-            "mjDSBL_EQUALITY",
-            "mjDSBL_LIMIT",
-            "mjDSBL_ACTUATION",
-            "mjDSBL_SENSOR",
-        )
-        if not np.any(self.coulomb_friction > 0):  # frictionloss is the only constraint left
+        unused: tuple[str, ...] = ("mjDSBL_CONTACT", "mjDSBL_EQUALITY", "mjDSBL_ACTUATION", "mjDSBL_SENSOR")
+        unused += () if stops else ("mjDSBL_LIMIT",)
+        if not stops and not np.any(self.coulomb_friction > 0):  # frictionloss is the only constraint left
             unused += ("mjDSBL_CONSTRAINT",)
         # a non-finite state must reach the simulator's divergence check, not be reset to qpos0
         unused += ("mjDSBL_AUTORESET",) if hasattr(flags, "mjDSBL_AUTORESET") else ()
@@ -216,4 +219,5 @@ class MujocoPlant(Plant):
         info = super().describe()
         info["mujoco_version"] = str(self._mujoco.__version__)
         info["integrator"] = "RK4"
+        info["joint_limits"] = self.joint_limits
         return info

@@ -13,7 +13,9 @@ h λ_max ≤ 1 at the current configuration (at least ``substeps``). Below |q̇|
 instead of sticking: a real joint holds a static torque up to f_c, this one yields at a speed of
 about v_s τ / f_c.
 
-Armature J_a goes into Pinocchio's ``model.armature``, which ABA and CRBA add to D's diagonal.
+Armature J_a goes into Pinocchio's ``model.armature``, which ABA and CRBA add to D's diagonal. With
+``joint_limits = "stop"`` the end stops' τ_stop(q, q̇) of :mod:`elbowsat.plants.end_stop` is
+subtracted with τ_f (:meth:`PinocchioPlant.resistance`); without them the arithmetic is unchanged.
 """
 
 from __future__ import annotations
@@ -25,8 +27,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from elbowsat.controllers.gains import smallest_effective_inertia
 from elbowsat.controllers.kernels import compiling, resolve_kernel
 from elbowsat.plants.base import Plant, friction_torque
+from elbowsat.plants.end_stop import EndStops, check_end_stops
 
 __all__ = ["PinocchioPlant", "friction_torque"]
 
@@ -41,8 +45,11 @@ class PinocchioPlant(Plant):
 
     engine = "pinocchio"
 
-    def __init__(self, *args: Any, kernel: str | None = None, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, kernel: str | None = None, joint_limits: str = "free", **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
+        check_end_stops(joint_limits, 0.0, 1)  # the value; the period is checked where the scenario builds
+        #: ``"free"`` (joints pass their URDF range) or ``"stop"`` (:mod:`elbowsat.plants.end_stop`).
+        self.joint_limits = joint_limits
         if np.any(self.armature > 0):
             self._dynamics = self.model.copy()
             self._dynamics.armature = np.array(self.armature)
@@ -50,6 +57,10 @@ class PinocchioPlant(Plant):
             self._dynamics = self.model
         self._dyn_data = self._dynamics.createData()
         self._friction = self.has_friction
+        self._stops = (
+            EndStops(self._dynamics, smallest_effective_inertia(self._dynamics)) if joint_limits == "stop" else None
+        )
+        self._resisting = self._friction or self._stops is not None
         self._slope = np.sqrt(self.viscous_friction + self.coulomb_friction / self.coulomb_width)
         n = self._n = self.model.nv
         self._vector_space = self.model.nq == n  # then q ⊕ dq is q + dq (revolute and prismatic joints)
@@ -75,6 +86,15 @@ class PinocchioPlant(Plant):
             self._rk4_period = self._rk4
         else:
             self._rk4_period = self._rk4_compiled if self._compiled is not None else self._rk4_vector
+
+    def resistance(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The joints' own torque against the motion at (q, q̇), N·m, (nv,): τ_f(q̇), plus τ_stop with end stops."""
+        torque = self.friction(v) if self._friction else np.zeros(self._n)
+        return torque if self._stops is None else torque + self._stops.torque(q, v)
+
+    def describe(self) -> dict[str, object]:
+        """The base description, with ``joint_limits``."""
+        return {**super().describe(), "joint_limits": self.joint_limits}
 
     def friction_rate(self, q: NDArray[np.float64]) -> float:
         """λ_max((D(q) + diag(J_a))⁻¹ B) in 1/s, B = diag(b + f_c / v_s): friction's fastest rate."""
@@ -108,12 +128,12 @@ class PinocchioPlant(Plant):
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """One classical RK4 step of (q̇, v̇) = (v, ABA(q, v, τ − τ_f(v))) in the tangent space at q."""
         model, data = self._dynamics, self._dyn_data
-        friction = self._friction
-        b, fc, width = self.viscous_friction, self.coulomb_friction, self.coulomb_width
+        resisting = self._resisting
 
         def accel(dq: NDArray[np.float64], vel: NDArray[np.float64]) -> NDArray[np.float64]:
-            torque = tau - friction_torque(vel, b, fc, width) if friction else tau
-            return np.array(pin.aba(model, data, pin.integrate(model, q, dq), vel, torque))
+            config = pin.integrate(model, q, dq)
+            torque = tau - self.resistance(config, vel) if resisting else tau
+            return np.array(pin.aba(model, data, config, vel, torque))
 
         zero = 0.0 * v
         a1 = accel(zero, v)
@@ -145,7 +165,7 @@ class PinocchioPlant(Plant):
         x0[n:] = v
         for i, c in enumerate((half, half, h, 0.0)):
             q_i, v_i, a_i = qva[i]
-            torque = tau - self.friction(v_i) if self._friction else tau
+            torque = tau - self.resistance(q_i, v_i) if self._resisting else tau
             a_i[:] = pin.aba(model, data, q_i, v_i, torque)
             if c:  # the next stage: x + c k_i
                 np.multiply(k[i], c, out=work)
@@ -187,14 +207,14 @@ class PinocchioPlant(Plant):
         except TypeError:  # not writable contiguous float vectors
             return self._rk4_vector(q, v, tau, h)
         model, data, qva = self._dynamics, self._dyn_data, self._qva
-        friction = self._friction
+        resisting = self._resisting
         half = 0.5 * h
         for i, c in ((0, half), (1, half), (2, h)):
             q_i, v_i, _ = qva[i]
-            torque = tau - self.friction(v_i) if friction else tau
+            torque = tau - self.resistance(q_i, v_i) if resisting else tau
             kernel._stage(rows, i, pin.aba(model, data, q_i, v_i, torque), c)
         q_i, v_i, _ = qva[3]
-        torque = tau - self.friction(v_i) if friction else tau
+        torque = tau - self.resistance(q_i, v_i) if resisting else tau
         n = self._n
         out = np.empty(2 * n)
         kernel._finish(rows, pin.aba(model, data, q_i, v_i, torque), h / 6.0, out)

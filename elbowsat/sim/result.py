@@ -168,6 +168,8 @@ class SimulationResult:
             "interrupted": bool(self.meta.get("interrupted", False)),
             "interrupted_at_s": self.meta.get("interrupted_at_s"),
             "log_every": int(self.meta.get("log_every", 1)),
+            "outside_range_time_s": float(self.meta.get("outside_range_time_s", 0.0)),
+            "range_excess": self.meta.get("range_excess", {}),
         }
         if "controller_statistics" in self.meta:
             metrics["controller_statistics"] = self.meta["controller_statistics"]

@@ -85,6 +85,7 @@ PLANT = {
     "armature": "diagonal",
     "delay": "integer",
     "engine": "string",
+    "joint_limits": "string",
 }
 #: ``[sensor]``: what the controller measures.
 SENSOR = {

@@ -15,9 +15,10 @@ from numpy.typing import NDArray
 from elbowsat._validation import as_vector
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.sliding import sliding_errors
-from elbowsat.exceptions import NonFiniteError, OptionError, ResourceError
+from elbowsat.exceptions import ElbowsatWarning, NonFiniteError, OptionError, ResourceError
 from elbowsat.plants.base import Plant
 from elbowsat.plants.sensor import DelayLine, Sensor
+from elbowsat.sim.ranges import outside_range, range_warning
 from elbowsat.sim.result import SimulationResult
 from elbowsat.trajectories.base import Reference, Trajectory
 
@@ -314,6 +315,12 @@ def simulate(
     series = {name: array[:j] for name, array in buf.items()}
     for array in series.values():
         array.setflags(write=False)
+    ranges = outside_range(plant.model, series["q"])
+    ranges["outside_range_time_s"] = min(ranges["outside_range_samples"] * log_every, done) * dt
+    if getattr(plant, "joint_limits", "free") != "stop":
+        message = range_warning(ranges, ranges["outside_range_time_s"])
+        if message is not None:
+            warnings.warn(message, ElbowsatWarning, stacklevel=2)
     info: dict[str, Any] = {
         "robot": getattr(plant.robot, "name", None),
         "controller": controller.name,
@@ -335,6 +342,7 @@ def simulate(
         "interrupted": interrupted,
         "interrupted_at_step": done if interrupted else None,
         "interrupted_at_s": done * dt if interrupted else None,
+        **ranges,
     }
     statistics = controller.statistics()
     if statistics:
