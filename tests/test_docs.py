@@ -430,3 +430,26 @@ def test_documented_spline_error_is_the_real_one(elbow):
     with pytest.raises(elbowsat.TrajectoryError) as caught:
         Waypoints(elbow.model, [0.0, 0.1, 2.0], [[0.0, 0.0], [0.0, 3.0], [0.0, 3.1]])
     assert str(caught.value) == _documented_error("the spline takes joint")
+
+
+def test_documented_range_warning_is_the_real_one(tmp_path):
+    """scenarios.md's example: the elbow with its forearm's range narrowed to [−1, 1] rad, too weak to hold it."""
+    text = (ROOT / "robots" / "planar_elbow.urdf").read_text(encoding="utf-8")
+    urdf = tmp_path / "tight.urdf"
+    urdf.write_text(
+        text.replace(
+            '<limit effort="4.0" lower="-3.14159265359" upper="3.14159265359"',
+            '<limit effort="4.0" lower="-1.0" upper="1.0"',
+        ),
+        encoding="utf-8",
+    )
+    falling = {
+        "duration": 2.0,
+        "plant": {"torque_limit": [13.0, 0.2]},
+        "trajectory": {"q0": [0.0, 0.5], "qf": [0.0, 0.9]},
+    }
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        elbowsat.Scenario.from_dict({"robot": str(urdf), **falling}).run()
+    said = [str(w.message) for w in caught if "URDF range" in str(w.message)]
+    assert said == [_documented_warning("left their URDF range")]
