@@ -475,3 +475,9 @@ def test_compare_overlay_figures(comparison):
     _, out = comparison
     for name in OVERLAYS:
         _assert_png(out / name)
+
+
+def test_simulate_says_when_it_draws_the_figures(default_run):
+    """Figures take seconds (about 15 s on UR5): the terminal says so while they draw (issue 22, item 9)."""
+    proc, _ = default_run
+    assert "elbowsat: drawing Figs 2–6" in proc.stdout

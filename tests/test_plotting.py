@@ -235,3 +235,22 @@ def test_plotting_uses_no_pyplot(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "False"
+
+
+def test_fig4_legend_covers_no_inset(section4_result):
+    """The legend stands above the plots, clear of every inset and its title (issue 22, item 9)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    figure, axes = plotting.plot_controls(section4_result)
+    canvas = FigureCanvasAgg(figure)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    legend = figure.legends[0].get_window_extent(renderer)
+    insets = [child for ax in axes for child in ax.child_axes]
+    assert insets, "Section 4's move is short: Fig. 4 has its insets"
+    for inset in insets:
+        for box in (inset.get_window_extent(renderer), inset.title.get_window_extent(renderer)):
+            assert not legend.overlaps(box)
+    for ax in axes:
+        assert not legend.overlaps(ax.get_window_extent(renderer))
+    assert figure.bbox.x0 <= legend.x0 and legend.x1 <= figure.bbox.x1 and legend.y1 <= figure.bbox.y1

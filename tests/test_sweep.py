@@ -358,3 +358,38 @@ def test_a_jobs_warnings_come_back_once_and_the_sweep_names_the_job(tmp_path: Pa
         run_sweep(spec, tmp_path / "out", workers=1, figures=False)
     said = [str(w.message) for w in caught if "the bounds will bind" in str(w.message)]
     assert said == [f"job {job.job_id} (pd-gravity): {messages[0]}"]
+
+
+def test_the_figures_labels_fit_inside_them(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """No label is clipped: the box plot's y-label ran past the top when a tick took two lines (issue 22, item 9)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from elbowsat.sweep import figures
+    from elbowsat.sweep.summary import Ratio
+
+    spec = load_sweep(SWEEP)
+    key = figures.figure_key(spec)
+    ratios = [
+        Ratio(name, 0, {key: td}, value)
+        for name in spec.controllers
+        for td, value in ((0.4, 0.8), (0.7, 1.3), (0.5, math.nan if name == "proposed" else 2.0))  # one diverged
+    ]
+    monkeypatch.setattr(figures, "rms_ratios", lambda directory, swept: ratios)
+    drawn: list[Any] = []
+    monkeypatch.setattr(figures, "_save", lambda figure, path: drawn.append(figure) or path)
+    figures.save_sweep_figures(tmp_path, spec)
+    assert len(drawn) == 2
+    for figure in drawn:
+        canvas = FigureCanvasAgg(figure)
+        figure.set_dpi(90)  # as _save writes it
+        canvas.draw()
+        frame = figure.bbox
+        for label in (figure.axes[0].yaxis.label, figure.axes[0].xaxis.label, figure.axes[0].title):
+            if not label.get_text():
+                continue
+            box = label.get_window_extent(canvas.get_renderer())
+            inner = frame.padded(-2)  # 2 px clear of every edge
+            assert inner.x0 <= box.x0 and box.x1 <= inner.x1 and inner.y0 <= box.y0 and box.y1 <= inner.y1, (
+                label.get_text(),
+                box.bounds,
+            )

@@ -83,6 +83,7 @@ def draw_figures(result: Any, out: Path) -> list[Path]:
     from elbowsat.sim.result import SimulationResult
     from elbowsat.viz.plotting import save_figures
 
+    print("elbowsat: drawing Figs 2–6 (a few seconds; --no-figures skips them)", flush=True)  # a word while it works
     stride = -(-result.steps // FIGURE_SAMPLES)
     if stride > 1:  # a view, not a copy: matplotlib would hold several copies of every point
         result = SimulationResult({name: array[::stride] for name, array in result.series.items()}, result.meta)

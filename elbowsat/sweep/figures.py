@@ -69,7 +69,7 @@ def save_sweep_figures(directory: str | os.PathLike[str], spec: SweepSpec) -> li
     axes.boxplot([values or [math.nan] for values in finite], tick_labels=labels)
     axes.axhline(1.0, color="0.5", linewidth=0.8, linestyle="--")
     axes.set_yscale("log")
-    axes.set_ylabel("RMS ‖p‖ / better of slotine-li, sadegh-horowitz")
+    axes.set_ylabel("RMS ‖p‖ / the better of\nslotine-li and sadegh-horowitz")  # two lines: 3.6 in hold them
     axes.set_title(f"{len(ratios) // max(len(names), 1)} scenarios × seeds")
     written.append(_save(figure, folder / BOX_FIGURE))
 

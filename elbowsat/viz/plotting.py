@@ -155,7 +155,10 @@ def plot_controls(result: SimulationResult, axes: Sequence[Axes] | None = None) 
         _inset(ax, result, inset)
         ax.set_ylabel(f"u{i + 1} [N·m]")
         ax.set_title(name, fontsize="small")
-    axs[0].legend(fontsize="small")
+    if axes is None:  # its own figure: the legend above the plots, where it covers no inset and no curve
+        figure.legend(*axs[0].get_legend_handles_labels(), loc="outside upper center", ncols=3, fontsize="small")
+    else:
+        axs[0].legend(fontsize="small", loc="upper left")
     return figure, axs
 
 
