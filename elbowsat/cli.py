@@ -139,9 +139,10 @@ def _parser() -> argparse.ArgumentParser:
     replay.add_argument("--loop", action="store_true", help="play the run again and again")
     replay.add_argument(
         "--mesh",
-        choices=("visual", "collision", "none"),
-        default="visual",
-        help="draw the URDF's visual meshes (default), its collision meshes (lighter pages), or none",
+        choices=("auto", "visual", "collision", "none"),
+        default="auto",
+        help="draw the URDF's visual meshes, its collision meshes (lighter pages), or none; default auto:"
+        " visual for a run, collision for a comparison",
     )
     replay.add_argument(
         "--host",

@@ -554,13 +554,13 @@ def browser() -> str:
 BROWSER_TIMEOUT, BROWSER_ATTEMPTS = 180, 2
 
 
-def _browser_run(command: list[str]) -> subprocess.CompletedProcess[str] | None:
+def _browser_run(command: list[str], timeout: float = BROWSER_TIMEOUT) -> subprocess.CompletedProcess[str] | None:
     """Run headless Chromium in its own process group; None if it hung (the whole group is killed)."""
     process = subprocess.Popen(
         command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
     )
     try:
-        stdout, stderr = process.communicate(timeout=BROWSER_TIMEOUT)
+        stdout, stderr = process.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(process.pid, signal.SIGKILL)  # its renderer and GPU processes too
@@ -620,10 +620,11 @@ def _state(dom: str) -> dict:
 
 @pytest.fixture(scope="module")
 def panda_pages(tmp_path_factory) -> dict[str, Path]:
-    """A 0.6 s Panda run with its visual meshes: its page, and a page of it under 7 controllers' names."""
+    """A 0.6 s Panda run with its visual meshes: its page, and a page of it under 8 controllers' names."""
     folder = tmp_path_factory.mktemp("panda")
     run = elbowsat.Scenario.from_dict({"robot": "panda", "duration": 0.6}).run()
     names = ["proposed", "sadegh-horowitz", "slotine-li", "computed-torque", "pd-gravity", "oracle", "literal"]
+    names.append("pid-antiwindup")  # the default Panda comparison without the mpc extra: 8 robots
     return {
         "single": elbowsat.replay(run, html=folder / "panda.html"),
         "comparison": elbowsat.replay(dict.fromkeys(names, run), html=folder / "cmp.html"),
@@ -799,8 +800,8 @@ def test_a_urdf_given_by_path_replays_with_its_package_meshes(ur5_by_path, tmp_p
 def test_each_distinct_mesh_is_stored_once(ur5_by_path, tmp_path):
     """Three robots with the same meshes make a page barely larger than one robot's."""
     run = elbowsat.load_result(ur5_by_path)
-    one = elbowsat.replay({"a": run}, html=tmp_path / "one.html").stat().st_size
-    three = elbowsat.replay({"a": run, "b": run, "c": run}, html=tmp_path / "three.html").stat().st_size
+    one = elbowsat.replay({"a": run}, html=tmp_path / "one.html", mesh="visual").stat().st_size
+    three = elbowsat.replay({"a": run, "b": run, "c": run}, html=tmp_path / "three.html", mesh="visual").stat().st_size
     assert three < 1.1 * one, (one, three)
     manifest, _ = _payload((tmp_path / "three.html").read_text(encoding="utf-8"))
     large = [tuple(s) for segments in manifest["commands"] for s in segments if s[1] > 100_000]
@@ -866,3 +867,78 @@ def test_missing_mesh_warning_names_the_file(tmp_path, capfd):
     assert main(["replay", str(run), "--html", str(tmp_path / "x.html")]) == 0
     err = capfd.readouterr().err
     assert "package://no_such_package/meshes/base.stl" in err and "assimp" not in err.lower()
+
+
+def test_report_tick_labels_keep_their_meaning_at_any_scale():
+    """The plots' y ticks: ‖p‖ ≈ 1e-5 rad once read "0" at every tick (issue 22, item 7). Runs the page's own JS."""
+    node = shutil.which("node") or shutil.which("nodejs")
+    if node is None:
+        pytest.skip("node is not installed: the tick labels are checked in the browser tests only")
+    source = (Path(elbowsat.__file__).parent / "viz" / "assets" / "report.js").read_text(encoding="utf-8")
+    function = re.search(r"^function elbowsatTickLabels.*?^}$", source, re.S | re.M)
+    assert function, "report.js lost elbowsatTickLabels"
+    cases = [
+        [0, 2e-6, 4e-6, 6e-6, 8e-6, 1e-5],
+        [-3e-5, -1.5e-5, 0, 1.5e-5],
+        [0, 0.5, 1, 1.5],
+        [-10, 0, 10, 20],
+        [0, 25000, 50000, 75000, 100000, 125000],
+        [3.1, 3.2, 3.3],
+        [0.001, 0.0015, 0.002],
+    ]
+    script = function.group(0) + f"\nconsole.log(JSON.stringify({json.dumps(cases)}.map(elbowsatTickLabels)));"
+    out = subprocess.run([node, "-e", script], capture_output=True, text=True, timeout=60, check=True).stdout
+    for ticks, labels in zip(cases, json.loads(out), strict=True):
+        assert len(set(labels)) == len(labels), (ticks, labels)  # distinct ticks, distinct labels
+        for value, label in zip(ticks, labels, strict=True):  # and each label reads as its value
+            assert float(label.replace("−", "-")) == pytest.approx(value, rel=1e-9, abs=1e-12), (ticks, labels)
+
+
+#: What the comparison page of eight Pandas may take in headless Chromium, in s of wall time: with their
+#: Collada visual meshes it did not finish in 420 s; a comparison draws collision meshes (issue 22, item 8).
+COMPARISON_RENDER_LIMIT = 60
+
+
+@pytest.mark.slow
+@pytest.mark.browser
+def test_browser_renders_eight_pandas_within_a_minute_each_in_view(browser, panda_pages, tmp_path):
+    """The default Panda comparison's page (8 robots) renders within a minute, every robot drawn, in two rows."""
+    page = panda_pages["comparison"]
+    commands = _commands(page.read_text(encoding="utf-8"))
+    roots = [c for c in commands if c["type"] == "set_transform" and re.fullmatch(r"/meshcat/[\w-]+", c["path"])]
+    heights = sorted({round(np.array(c["matrix"]).reshape(4, 4).T[2, 3], 6) for c in roots})
+    assert len(roots) == 8 and len(heights) == 2  # two rows of four, one above the other
+    empty = page.with_name("cmp-empty.html")
+    empty.write_text(_without_robots(page.read_text(encoding="utf-8")), encoding="utf-8")
+    images = {}
+    for name, path in (("robots", page), ("empty", empty)):
+        out = tmp_path / f"{name}.png"
+        args = [browser, *CHROMIUM_FLAGS, f"--window-size={LARGE[0]},{LARGE[1]}", "--virtual-time-budget=8000"]
+        args += [f"--screenshot={out}", f"--user-data-dir={tmp_path / name}", "--host-resolver-rules=MAP * ~NOTFOUND"]
+        proc = _browser_run([*args, f"{path.as_uri()}#t=0.3"], timeout=COMPARISON_RENDER_LIMIT)
+        assert proc is not None, f"headless Chromium did not render {path.name} within {COMPARISON_RENDER_LIMIT} s"
+        from PIL import Image
+
+        images[name] = np.asarray(Image.open(out).convert("RGB"), dtype=int)
+    drawn = _changed(_viewer(images["robots"]), _viewer(images["empty"]))
+    quarters = np.array_split(drawn, 4, axis=1)
+    halves = np.array_split(drawn, 2, axis=0)
+    assert all(part.mean() > 0.002 for part in quarters), [f"{part.mean():.2%}" for part in quarters]
+    assert all(part.mean() > 0.002 for part in halves), [f"{part.mean():.2%}" for part in halves]
+    edges = drawn[:, :3].mean(), drawn[:, -3:].mean()  # nobody cut off at the sides
+    assert max(edges) < 0.05, edges
+
+
+def test_a_comparison_draws_collision_meshes_unless_asked(ur5_by_path, tmp_path):
+    """mesh="auto" (the default): a run's visual meshes, a comparison's collision meshes (issue 22, item 8)."""
+    run = elbowsat.load_result(ur5_by_path)
+
+    def files(page: Path) -> set[str]:
+        text = page.read_text(encoding="utf-8")
+        return {c["path"].split("/")[-1] for c in _commands(text) if c["type"] == "set_object"}
+
+    single = elbowsat.replay(run, html=tmp_path / "one.html")
+    pair = elbowsat.replay({"a": run, "b": run}, html=tmp_path / "two.html")
+    visual = elbowsat.replay({"a": run, "b": run}, html=tmp_path / "two-visual.html", mesh="visual")
+    assert pair.stat().st_size < single.stat().st_size < visual.stat().st_size
+    assert files(visual) != files(pair)

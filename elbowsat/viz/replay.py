@@ -46,8 +46,9 @@ if TYPE_CHECKING:
 
 __all__ = ["FPS", "MESHES", "LiveReplay", "replay"]
 
-#: What ``mesh=`` accepts: the URDF's visual meshes, its collision meshes, or simple shapes.
-MESHES = ("visual", "collision", "none")
+#: What ``mesh=`` accepts: ``"auto"`` (visual for one robot, collision for several), the URDF's visual meshes,
+#: its collision meshes, or simple shapes.
+MESHES = ("auto", "visual", "collision", "none")
 
 #: What :func:`replay` accepts besides a ``ComparisonResult``: a run, runs by label, or a folder.
 RunSource = SimulationResult | Mapping[str, SimulationResult] | str | os.PathLike[str]
@@ -112,7 +113,7 @@ def replay(
     loop: bool = False,
     fps: float = FPS,
     block: bool = True,
-    mesh: str = "visual",
+    mesh: str = "auto",
     host: str = LOOPBACK,
 ) -> LiveReplay: ...
 
@@ -126,7 +127,7 @@ def replay(
     loop: bool = False,
     fps: float = FPS,
     block: bool = True,
-    mesh: str = "visual",
+    mesh: str = "auto",
     host: str = LOOPBACK,
 ) -> Path: ...
 
@@ -139,7 +140,7 @@ def replay(
     loop: bool = False,
     fps: float = FPS,
     block: bool = True,
-    mesh: str = "visual",
+    mesh: str = "auto",
     host: str = LOOPBACK,
 ) -> LiveReplay | Path:
     """Replay a run, or the runs of a comparison side by side, in meshcat.
@@ -155,7 +156,10 @@ def replay(
         block: Live only. If true, print the URL and serve until Ctrl-C; if false, return at once
             with the server running.
         mesh: ``"visual"`` (the URDF's visual meshes), ``"collision"`` (its collision meshes,
-            usually far lighter) or ``"none"`` (spheres and cylinders).
+            usually far lighter), ``"none"`` (spheres and cylinders), or ``"auto"``: visual for one
+            robot, collision for several (eight Pandas' Collada meshes kept headless Chromium busy
+            for minutes; their STL collision meshes render in seconds), visual where a URDF has no
+            collision geometry.
         host: Live only. Address the page server listens on; anything but the loopback shares
             the replay with the network, with a warning.
 
@@ -179,7 +183,7 @@ def replay(
     actors = []
     for run in runs:  # a loop, not a comprehension: warnings point at the caller
         robot = _robot(run.run, run.origin, robots)
-        geometry = _geometry(robot, mesh, geometries)
+        geometry = _geometry(robot, _chosen_mesh(robot, mesh, len(runs)), geometries)
         actors.append(make_actor(run.node, run.label, run.run, robot, fps, geometry))
     if page_path is not None:
         from elbowsat.viz.page import write_page
@@ -328,6 +332,15 @@ def _robot(run: SimulationResult, origin: Path | None, cache: dict[str, Robot]) 
         shape = None if q is None else q.shape
         raise ReplayError(f"cannot replay {where}: it needs t, q and q_d with nq = {robot.nq}; q has shape {shape}")
     return robot
+
+
+def _chosen_mesh(robot: Robot, mesh: str, robots: int) -> str:
+    """``mesh``, with ``"auto"`` resolved: visual for one robot, collision for several (where the URDF has some)."""
+    if mesh != "auto":
+        return mesh
+    if robots > 1 and (mesh_files.mesh_uris(robot.urdf_path, "collision") or robot.collision_model.ngeoms):
+        return "collision"
+    return "visual"
 
 
 def _geometry(robot: Robot, mesh: str, cache: dict[tuple[int, str], pin.GeometryModel]) -> pin.GeometryModel:

@@ -237,7 +237,12 @@ class _View:
 
 
 def _layout(actors: list[Actor]) -> _View:
-    """Look across the thinnest horizontal side of the motion; line the robots up along the other."""
+    """Look across the thinnest horizontal side of the motion; line the robots up along the other.
+
+    Up to three robots stand in one row. More stand in rows stacked one above the other (two rows
+    for four to eight robots), so that each keeps a useful share of the view and its label stays
+    readable: eight Pandas in one row were each an eighth of its width.
+    """
     lower = np.min([a.lower for a in actors], axis=0)
     upper = np.max([a.upper for a in actors], axis=0)
     extent = upper - lower
@@ -247,10 +252,18 @@ def _layout(actors: list[Actor]) -> _View:
         right, back = np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])
     if len(actors) == 1:  # a single robot stays where its URDF puts it
         return _View(right=right, back=back, offsets=np.zeros((1, 3)))
-    spacing = 1.25 * float(extent @ right)
+    n = len(actors)
+    rows = 1 if n <= 3 else math.ceil(math.sqrt(n / 2))
+    columns = math.ceil(n / rows)
+    spacing, rise = 1.25 * float(extent @ right), 1.4 * float(extent[2])  # [m] between columns, between rows
     middle = float((lower + upper) @ right) / 2
-    offsets = np.array([right * ((i - (len(actors) - 1) / 2) * spacing - middle) for i in range(len(actors))])
-    return _View(right=right, back=back, offsets=offsets)
+    offsets = []
+    for i in range(n):  # left to right, then the next row down
+        row, column = divmod(i, columns)
+        in_row = min(columns, n - row * columns)
+        across = right * ((column - (in_row - 1) / 2) * spacing - middle)
+        offsets.append(across + np.array([0.0, 0.0, (rows - 1 - row) * rise]))
+    return _View(right=right, back=back, offsets=np.array(offsets))
 
 
 def draw(visualizer: Any, actors: list[Actor], *, fps: float, speed: float, loop: bool) -> None:

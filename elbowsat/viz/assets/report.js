@@ -1,6 +1,29 @@
 // elbowsat report page: the meshcat replay and the run's plots (uPlot) on one time cursor.
 // Time t is run time in s. The meshcat clip plays key k at k / (fps * speed) s, so clip time = t / speed.
 // Open the page as page.html#t=2.5 to hold it at t = 2.5 s.
+
+// Tick labels that keep their meaning at any scale: as many digits as the step between ticks needs,
+// in exponent form below 1e-3 and from 1e5 (uPlot's own labels read "0" at every tick of a 1e-5 rad axis).
+function elbowsatTickLabels(splits) {
+  var finite = splits.filter(function (v) { return v != null && isFinite(v); });
+  if (!finite.length) { return splits.map(function () { return ""; }); }
+  var step = finite.length > 1 ? Math.abs(finite[1] - finite[0]) : Math.abs(finite[0]);
+  var big = Math.max.apply(null, finite.map(Math.abs));
+  if (!(step > 0)) { step = big || 1; }
+  var scale = Math.floor(Math.log10(step) + 1e-9);
+  var mantissa = step / Math.pow(10, scale);  // 1, 2, 2.5 or 5 with uPlot's steps: 2.5 needs one digit more
+  var extra = Math.abs(mantissa - Math.round(mantissa)) > 1e-6 ? 1 : 0;
+  if (big !== 0 && (big < 1e-3 || big >= 1e5)) {
+    var digits = Math.max(0, Math.min(6, Math.floor(Math.log10(big) + 1e-9) - scale + extra));
+    return splits.map(function (v) {
+      if (v == null || !isFinite(v)) { return ""; }
+      return v === 0 ? "0" : v.toExponential(digits).replace("e-", "e−");
+    });
+  }
+  var decimals = Math.max(0, Math.min(12, extra - scale));
+  return splits.map(function (v) { return v == null || !isFinite(v) ? "" : v.toFixed(decimals).replace(/^-/, "−"); });
+}
+
 (function () {
   "use strict";
   var state = { t: 0, playing: false, ready: false, end: 0, speed: 1, loop: false, joint: 0 };
@@ -174,7 +197,10 @@
       height: 190,
       series: series,
       scales: { x: { time: false }, y: range ? { range: function () { return range; } } : {} },
-      axes: [{ size: 36 }, { size: 56, label: spec.unit || " ", labelSize: 14 }],  // the same plot width everywhere
+      axes: [  // the same plot width everywhere; y tick labels that read right at any scale
+        { size: 36 },
+        { size: 56, label: spec.unit || " ", labelSize: 14, values: function (u, splits) { return elbowsatTickLabels(splits); } },
+      ],
       cursor: { drag: { x: false, y: false, setScale: false }, points: { show: false } },
       legend: { show: shown <= 16, live: true },
       hooks: { draw: (spec.lines.length ? [drawLines(spec.lines)] : []).concat([function () { if (chart) { place(chart); } }]) },
