@@ -46,8 +46,9 @@ SWEEP = {
 
 
 def _without_wall(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Rows sorted by job_id, without the only column that depends on the machine's load."""
-    return sorted(({k: v for k, v in row.items() if k != "wall_time_s"} for row in rows), key=lambda r: r["job_id"])
+    """Rows sorted by job_id, without the columns that depend on the machine's load (and on a worker's first job)."""
+    timing = ("wall_time_s", "compile_time_s")
+    return sorted(({k: v for k, v in row.items() if k not in timing} for row in rows), key=lambda r: r["job_id"])
 
 
 def _csv_rows(directory: Path) -> list[list[str]]:
