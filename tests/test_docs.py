@@ -2,7 +2,7 @@
 
 - every ``python`` block of README.md and docs/*.md runs (in a folder holding ``examples/`` and the
   appendix's ``arm3.urdf``), except the ones listed in :data:`NOT_RUN` with the reason, and every
-  ``print(...)  # output`` line prints what its comment shows (:func:`same_output`: the numbers as
+  ``print(...)  # output`` line prints what its comment shows (``doc_outputs.same_output``: numbers as
   rounded in the comment, ``...`` for anything, prose after `` — ``);
 - every ``toml`` block is a valid scenario that builds, or is marked invalid and fails as shown;
 - every ``elbowsat ...`` line of a ``bash`` block parses with the CLI's own parser;
@@ -16,16 +16,15 @@ from __future__ import annotations
 
 import contextlib
 import io
-import math
 import os
 import re
 import shlex
 import sys
-import tokenize
 import warnings
 from pathlib import Path
 
 import pytest
+from doc_outputs import same_output, shown_outputs
 
 import elbowsat
 from elbowsat.cli import _parser, main
@@ -87,7 +86,7 @@ def test_blocks_not_run_show_no_unchecked_output():
     """A block that is not run here shows no output it could get wrong: its comments are ``... — prose``."""
     for block in _blocks("python"):
         if _first_line(block) in NOT_RUN:
-            for number, shown in _shown_outputs(block[2]).items():
+            for number, shown in shown_outputs(block[2]).items():
                 assert shown == "...", f"{_id(block)}+{number}: {shown!r} is not checked; write '... — {shown}'"
 
 
@@ -106,72 +105,6 @@ def test_documented_extras_exist():
             assert set(name.split(",")) <= extras, (
                 f"{path.name} names the extra [{name}]; pyproject has {sorted(extras)}"
             )
-
-
-#: Separates a shown output from the prose that follows it in a ``print(...)  # output — prose`` comment.
-PROSE = " — "
-#: A number as printed by Python or numpy (``3.``, ``1e-05``, ``-0.595``, ``nan``).
-_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?|nan|inf)")
-#: Relative difference allowed beyond the comment's rounding: the runs are the same bit for bit on one machine
-#: (developer notes, rule 12); another BLAS or CPU changes the last bits, which a closed loop of a few thousand
-#: samples can grow to about 1e-9, far below the 3–4 digits a comment shows.
-RTOL = 1e-6
-
-
-def _shown_outputs(code: str) -> dict[int, str]:
-    """``{line: shown output}`` for each one-line ``print(...)`` of ``code`` with a trailing comment."""
-    shown = {}
-    for token in tokenize.generate_tokens(io.StringIO(code).readline):
-        if token.type != tokenize.COMMENT:
-            continue
-        line = token.line.lstrip()
-        if line.startswith("print(") and token.start[1] > 0:
-            shown[token.start[0]] = token.string[1:].strip().split(PROSE)[0].strip()
-    return shown
-
-
-def _tokens(text: str) -> list[str]:
-    text = re.sub(r"\s+", " ", text.strip())
-    text = re.sub(r"([\[(]) ", r"\1", text)  # numpy pads "[ 1.  2.]"; the comment need not
-    text = re.sub(r" ([\])])", r"\1", text)
-    return [part for part in re.split(f"({_NUMBER.pattern}|\\.\\.\\.| )", text) if part]
-
-
-def _half_unit(number: str) -> float:
-    """Half a unit in the last decimal shown: ``14.80`` → 0.005, ``1.2e-05`` → 5e-07.
-
-    A number without decimals (``6``, ``15.``, ``1.e-05``) is exact: numpy prints ``15.`` only for 15.0.
-    """
-    mantissa, _, exponent = number.lower().partition("e")
-    decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
-    return 0.5 * 10.0 ** (int(exponent or 0) - decimals) if decimals else 0.0
-
-
-def same_output(shown: str, printed: str) -> bool:
-    """Whether ``printed`` is what the comment ``shown`` says: text equal, numbers as rounded in ``shown``.
-
-    A number of the comment stands for the printed number rounded to the digits it shows (``14.80``
-    for 14.7982), within :data:`RTOL` more; ``...`` stands for any run of tokens.
-    """
-    want, got = _tokens(shown), _tokens(printed)
-
-    def match(i: int, j: int) -> bool:
-        if i == len(want):
-            return j == len(got)
-        if want[i] == "...":
-            return any(match(i + 1, k) for k in range(j, len(got) + 1))
-        if j == len(got):
-            return False
-        a, b = want[i], got[j]
-        if _NUMBER.fullmatch(a) and _NUMBER.fullmatch(b):
-            x, y = float(a), float(b)
-            if math.isnan(x) or math.isnan(y):
-                return math.isnan(x) and math.isnan(y) and match(i + 1, j + 1)
-            close = x == y or abs(x - y) <= _half_unit(a) * (1 + 1e-9) + RTOL * abs(x)
-            return close and match(i + 1, j + 1)
-        return a == b and match(i + 1, j + 1)
-
-    return match(0, 0)
 
 
 @pytest.mark.parametrize(
@@ -213,7 +146,7 @@ def test_python_blocks_run(block, workdir, monkeypatch):
         exec(compile(code, filename, "exec"), namespace)  # the docs' own code
     unstable = [str(w.message) for w in caught if issubclass(w.category, elbowsat.SamplingMarginWarning)]
     assert not unstable, f"{filename}: the docs' own gains break a sampling margin: {unstable[0]}"
-    for number, shown in _shown_outputs(code).items():
+    for number, shown in shown_outputs(code).items():
         where = f"{path.name}:{line + number}"
         assert number in printed, f"{where}: the print with a shown output did not run"
         assert same_output(shown, printed[number]), f"{where}: shows {shown!r}, prints {printed[number].strip()!r}"
