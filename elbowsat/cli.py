@@ -10,6 +10,7 @@ arguments; each command's handler lives beside what it drives (:mod:`elbowsat.si
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -29,6 +30,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return EXIT_USAGE
+    notices = _print_notices()
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _warn_one_line
@@ -44,6 +46,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         signum = getattr(exc, "signum", 2)
         print("elbowsat: interrupted: nothing more was saved", file=sys.stderr)
         return 128 + int(signum)
+    finally:
+        logging.getLogger("elbowsat").removeHandler(notices)
+
+
+def _print_notices() -> logging.Handler:
+    """Print the ``elbowsat`` logger's INFO records (the numba compile notice) as ``elbowsat: ...`` lines."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("elbowsat: %(message)s"))
+    logger = logging.getLogger("elbowsat")
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    return handler
 
 
 def _warn_one_line(message: Warning | str, category: type[Warning], *args: Any, **kwargs: Any) -> None:
@@ -126,9 +140,10 @@ def _parser() -> argparse.ArgumentParser:
     replay.add_argument("--loop", action="store_true", help="play the run again and again")
     replay.add_argument(
         "--mesh",
-        choices=("visual", "collision", "none"),
-        default="visual",
-        help="draw the URDF's visual meshes (default), its collision meshes (lighter pages), or none",
+        choices=("auto", "visual", "collision", "none"),
+        default="auto",
+        help="draw the URDF's visual meshes, its collision meshes (lighter pages), or none; default auto:"
+        " visual for a run, collision for a comparison",
     )
     replay.add_argument(
         "--host",

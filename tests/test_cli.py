@@ -411,6 +411,32 @@ def test_compare_exits_0_and_says_where(comparison):
     assert "wrote cmp" in proc.stdout and "comparison.json" in proc.stdout
 
 
+def test_compare_table_shows_each_runs_status(comparison):
+    """The table's last column is the word of metrics.json (settled, not_settled, ...), never a bare "ok"."""
+    proc, out = comparison
+    rows = {row["controller"]: row for row in json.loads((out / "comparison.json").read_text())["controllers"]}
+    lines = proc.stdout.splitlines()
+    for name, row in rows.items():
+        line = next(line for line in lines if f" {name} " in line)
+        assert line.rstrip(" │|").split()[-1] == row["status"], (line, row["status"])
+        assert " ok " not in line
+
+
+def test_compare_says_each_warning_once_on_one_line(tmp_path):
+    """A warning every worker raises (an infeasible path) is one line, naming the controllers, no source line."""
+    _write(tmp_path / "tight.toml", "duration = 0.3\n[trajectory]\ntd = 0.3\n")
+    proc = _run_process(
+        ["compare", "tight.toml", "--controllers", "pd-gravity,slotine-li", "--out", "cmp", "--no-figures"], tmp_path
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if "the bounds will bind" in line]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("elbowsat: warning: every controller: the desired path needs"), lines[0]
+    assert "Warning:" not in proc.stderr and ".py:" not in proc.stderr, proc.stderr
+    rows = json.loads((tmp_path / "cmp" / "comparison.json").read_text())["controllers"]
+    assert all(any("the bounds will bind" in message for message in row["warnings"]) for row in rows)
+
+
 def test_compare_writes_one_run_per_controller(comparison):
     _, out = comparison
     for name in COMPARED:
@@ -449,3 +475,9 @@ def test_compare_overlay_figures(comparison):
     _, out = comparison
     for name in OVERLAYS:
         _assert_png(out / name)
+
+
+def test_simulate_says_when_it_draws_the_figures(default_run):
+    """Figures take seconds (about 15 s on UR5): the terminal says so while they draw (issue 22, item 9)."""
+    proc, _ = default_run
+    assert "elbowsat: drawing Figs 2–6" in proc.stdout

@@ -1,7 +1,9 @@
 """The docs stay true: their code blocks run, and their claims are checked against what runs.
 
 - every ``python`` block of README.md and docs/*.md runs (in a folder holding ``examples/`` and the
-  appendix's ``arm3.urdf``), except the ones listed in :data:`NOT_RUN` with the reason;
+  appendix's ``arm3.urdf``), except the ones listed in :data:`NOT_RUN` with the reason, and every
+  ``print(...)  # output`` line prints what its comment shows (``doc_outputs.same_output``: numbers as
+  rounded in the comment, ``...`` for anything, prose after `` — ``);
 - every ``toml`` block is a valid scenario that builds, or is marked invalid and fails as shown;
 - every ``elbowsat ...`` line of a ``bash`` block parses with the CLI's own parser;
 - every ``elbowsat: error: ...`` example is the message the code prints for that input;
@@ -17,9 +19,12 @@ import io
 import os
 import re
 import shlex
+import sys
+import warnings
 from pathlib import Path
 
 import pytest
+from doc_outputs import same_output, shown_outputs
 
 import elbowsat
 from elbowsat.cli import _parser, main
@@ -77,14 +82,74 @@ def test_blocks_not_run_still_exist():
     assert set(NOT_RUN) <= {_first_line(block) for block in _blocks("python")}
 
 
+def test_blocks_not_run_show_no_unchecked_output():
+    """A block that is not run here shows no output it could get wrong: its comments are ``... — prose``."""
+    for block in _blocks("python"):
+        if _first_line(block) in NOT_RUN:
+            for number, shown in shown_outputs(block[2]).items():
+                assert shown == "...", f"{_id(block)}+{number}: {shown!r} is not checked; write '... — {shown}'"
+
+
+def test_documented_extras_exist():
+    """Every ``.[extra]`` or ``elbowsat[extra]`` the docs name is an extra of pyproject.toml."""
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+
+    extras = set(
+        tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["optional-dependencies"]
+    )
+    for path in DOCS:
+        for name in re.findall(r"(?:\.|elbowsat)\[([\w,-]+)\]", path.read_text(encoding="utf-8")):
+            assert set(name.split(",")) <= extras, (
+                f"{path.name} names the extra [{name}]; pyproject has {sorted(extras)}"
+            )
+
+
+@pytest.mark.parametrize(
+    ("shown", "printed", "same"),
+    [
+        ("6 [14.80 3.06] [5. 5.]", "6 [14.79823 3.05914] [5. 5.]", True),
+        ("6 [15. 3.] [1. 1.]", "6 [14.79823 3.05914] [5. 5.]", False),
+        ("(4000, 4) (4000, 3) ...", "(4000, 4) (4000, 3) 0.00012", True),
+        ("[0.595 7.328 0.568]", "[0.5951 7.3279 0.5684]", True),
+        ("[1. 7.33 1.]", "[0.5951 7.3279 0.5684]", False),
+        ("True 0.007", "True 0.0070000001", True),
+        ("2 2 ('shoulder', 'elbow') [13. 4.]", "2 2 ('shoulder', 'elbow') [13.  4.]", True),
+        ("False", "True", False),
+    ],
+)
+def test_same_output_reads_a_comment_as_rounded(shown, printed, same):
+    assert same_output(shown, printed) is same
+
+
 @pytest.mark.parametrize("block", [b for b in _blocks("python") if _first_line(b) not in NOT_RUN], ids=_id)
 def test_python_blocks_run(block, workdir, monkeypatch):
+    """Each block runs, and each ``print(...)  # output`` prints what its comment shows (its first call)."""
     path, line, code = block
     monkeypatch.chdir(workdir)
     monkeypatch.setenv("MPLBACKEND", "Agg")
-    namespace = {"elbowsat": elbowsat, "__name__": "__docs__"}
-    with contextlib.redirect_stdout(io.StringIO()):
-        exec(compile(code, f"{path.name}:{line}", "exec"), namespace)  # the docs' own code
+    filename = f"{path.name}:{line}"
+    printed: dict[int, str] = {}
+
+    def record(*args, **kwargs) -> None:
+        caller = sys._getframe(1)
+        text = io.StringIO()
+        print(*args, **{**kwargs, "file": text})
+        if caller.f_code.co_filename == filename:
+            printed.setdefault(caller.f_lineno, text.getvalue())
+
+    namespace = {"elbowsat": elbowsat, "__name__": "__docs__", "print": record}
+    with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        exec(compile(code, filename, "exec"), namespace)  # the docs' own code
+    unstable = [str(w.message) for w in caught if issubclass(w.category, elbowsat.SamplingMarginWarning)]
+    assert not unstable, f"{filename}: the docs' own gains break a sampling margin: {unstable[0]}"
+    for number, shown in shown_outputs(code).items():
+        where = f"{path.name}:{line + number}"
+        assert number in printed, f"{where}: the print with a shown output did not run"
+        assert same_output(shown, printed[number]), f"{where}: shows {shown!r}, prints {printed[number].strip()!r}"
 
 
 @pytest.mark.parametrize("block", _blocks("toml"), ids=_id)
@@ -228,3 +293,96 @@ def test_help_lists_controllers_and_shipped_scenarios(capsys):
         out = capsys.readouterr().out
         for name in [*elbowsat.CONTROLLERS, *shipped_scenarios()]:
             assert name in out, (command, name)
+
+
+def test_replay_md_states_the_default_panda_comparison():
+    from elbowsat.controllers.base import Controller
+    from elbowsat.sim.loading import COMPARISON_DEFAULTS, load_comparison_scenario
+
+    text = " ".join(_doc("replay.md").split())
+    claim = re.search(
+        r"the `(\w+)` scenario, ([\d.]+) s, every controller that runs without the `mpc` extra: (\d+); with it, (\d+)",
+        text,
+    )
+    assert claim, "the sentence on the default Panda comparison moved"
+    needs_mpc = [
+        cls
+        for cls in elbowsat.CONTROLLERS.values()
+        if cls.missing_extra.__func__ is not Controller.missing_extra.__func__
+    ]
+    scenario = load_comparison_scenario(robot="panda")
+    assert claim.group(1) == COMPARISON_DEFAULTS["panda"]
+    assert float(claim.group(2)) == scenario.duration
+    assert int(claim.group(3)) == len(elbowsat.CONTROLLERS) - len(needs_mpc)
+    assert int(claim.group(4)) == len(elbowsat.CONTROLLERS)
+
+
+def test_package_lookup_is_described_alike():
+    """bring-your-own-urdf.md and replay.md give the one rule of elbowsat.viz.meshes, in its order."""
+    for name in ("bring-your-own-urdf.md", "replay.md"):
+        text = " ".join(_doc(name).split())
+        places = [
+            text.find(p)
+            for p in ("ROS_PACKAGE_PATH", "example-robot-data's share folder", "every ancestor of the URDF's folder")
+        ]
+        assert -1 not in places and places == sorted(places), name
+
+
+def test_api_md_reference_names_each_entry_once():
+    """No entry of api.md's reference is repeated or cut into another (issue 22, item 5)."""
+    reference = _doc("api.md").split("## Reference", 1)[1]
+    entries = re.findall(r"^- `([\w.]+)\(", reference, re.M)
+    assert len(entries) == len(set(entries)), sorted(e for e in entries if entries.count(e) > 1)
+    lines = [line.strip() for line in reference.splitlines() if len(line.strip()) > 40]
+    assert len(lines) == len(set(lines)), sorted({line for line in lines if lines.count(line) > 1})
+    for signature in re.findall(r"`(\w+\([^`]*\)) ->", reference):  # and no signature is said twice
+        assert reference.count(f"`{signature} ->") == 1, signature
+
+
+def test_the_generic_default_disturbance_is_stated_as_computed():
+    from elbowsat.controllers.gains import smallest_effective_inertia
+    from elbowsat.sim.scenario import DEFAULT_DISTURBANCE_ACCELERATION, default_disturbance
+
+    for name in ("scenarios.md", "bring-your-own-urdf.md"):
+        text = " ".join(_doc(name).split())
+        claim = re.search(r"w̄ = min\(([\d.]+) N·m, ([\d.]+) rad/s² × the smallest effective inertia", text)
+        assert claim, name
+        assert (float(claim.group(1)), float(claim.group(2))) == (0.01, DEFAULT_DISTURBANCE_ACCELERATION), name
+    model = elbowsat.load_robot(ROOT / "examples" / "three_link.urdf").model
+    expected = min(0.01, DEFAULT_DISTURBANCE_ACCELERATION * float(min(smallest_effective_inertia(model))))
+    assert default_disturbance(model) == expected
+    assert (
+        elbowsat.Scenario.from_dict({"robot": str(ROOT / "examples" / "three_link.urdf")}).build().plant.disturbance
+        == expected
+    )
+
+
+def test_documented_spline_error_is_the_real_one(elbow):
+    from elbowsat.trajectories import Waypoints
+
+    with pytest.raises(elbowsat.TrajectoryError) as caught:
+        Waypoints(elbow.model, [0.0, 0.1, 2.0], [[0.0, 0.0], [0.0, 3.0], [0.0, 3.1]])
+    assert str(caught.value) == _documented_error("the spline takes joint")
+
+
+def test_documented_range_warning_is_the_real_one(tmp_path):
+    """scenarios.md's example: the elbow with its forearm's range narrowed to [−1, 1] rad, too weak to hold it."""
+    text = (ROOT / "robots" / "planar_elbow.urdf").read_text(encoding="utf-8")
+    urdf = tmp_path / "tight.urdf"
+    urdf.write_text(
+        text.replace(
+            '<limit effort="4.0" lower="-3.14159265359" upper="3.14159265359"',
+            '<limit effort="4.0" lower="-1.0" upper="1.0"',
+        ),
+        encoding="utf-8",
+    )
+    falling = {
+        "duration": 2.0,
+        "plant": {"torque_limit": [13.0, 0.2]},
+        "trajectory": {"q0": [0.0, 0.5], "qf": [0.0, 0.9]},
+    }
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        elbowsat.Scenario.from_dict({"robot": str(urdf), **falling}).run()
+    said = [str(w.message) for w in caught if "URDF range" in str(w.message)]
+    assert said == [_documented_warning("left their URDF range")]

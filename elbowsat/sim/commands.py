@@ -83,6 +83,7 @@ def draw_figures(result: Any, out: Path) -> list[Path]:
     from elbowsat.sim.result import SimulationResult
     from elbowsat.viz.plotting import save_figures
 
+    print("elbowsat: drawing Figs 2–6 (a few seconds; --no-figures skips them)", flush=True)  # a word while it works
     stride = -(-result.steps // FIGURE_SAMPLES)
     if stride > 1:  # a view, not a copy: matplotlib would hold several copies of every point
         result = SimulationResult({name: array[::stride] for name, array in result.series.items()}, result.meta)
@@ -109,7 +110,7 @@ def _print_summary(metrics: dict[str, Any], out: Path, figures: list[Path]) -> N
         ("limit violations", str(metrics["limit_violations"])),
         ("saturated fraction", vector(metrics["saturated_fraction"])),
         ("diverged", "yes" if metrics["diverged"] else "no"),
-        ("wall time", f"{metrics['wall_time_s']:.2f} s"),
+        ("wall time", f"{metrics['wall_time_s']:.2f} s" + _compile_note(metrics.get("compile_time_s", 0.0))),
         ("status", metrics["status"]),
     ]
     for name, value in rows:
@@ -119,6 +120,11 @@ def _print_summary(metrics: dict[str, Any], out: Path, figures: list[Path]) -> N
     terminal.print(
         f"wrote {out}/: metrics.json, run.npz, scenario.json" + (f" and {len(figures)} figures" if figures else "")
     )
+
+
+def _compile_note(seconds: float) -> str:
+    """`` (+ 19.3 s compiling the kernel)`` when compiling took long enough to matter, else ``""``."""
+    return f" (+ {seconds:.1f} s compiling the kernel, once)" if seconds >= 0.5 else ""
 
 
 def compare_command(args: argparse.Namespace) -> int:
@@ -196,7 +202,7 @@ def compare_command(args: argparse.Namespace) -> int:
             f"{row['final_tracking_error']:.3g}",
             f"{row['saturated_time_s']:.3f}",
             str(row["limit_violations"]),
-            "ok",
+            str(row["status"]),  # the word of metrics.json: settled or not_settled
         )
     terminal = console()
     terminal.print(table)

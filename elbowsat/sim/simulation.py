@@ -16,9 +16,10 @@ from elbowsat._signals import AbortRequested
 from elbowsat._validation import as_vector
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.sliding import sliding_errors
-from elbowsat.exceptions import NonFiniteError, OptionError, ResourceError
+from elbowsat.exceptions import ElbowsatWarning, NonFiniteError, OptionError, ResourceError
 from elbowsat.plants.base import Plant
 from elbowsat.plants.sensor import DelayLine, Sensor
+from elbowsat.sim.ranges import outside_range, range_warning
 from elbowsat.sim.result import SimulationResult
 from elbowsat.trajectories.base import Reference, Trajectory
 
@@ -197,6 +198,9 @@ def simulate(
     q = as_vector(start.q if q0 is None else q0, model.nq, "q0")
     v = np.zeros(model.nv)
     Lambda = getattr(controller, "Lambda", 0.0)  # r = ṗ for controllers without a Λ
+    warming = time.perf_counter()
+    controller.warm_up(q, v, start.q, start.v, start.a)  # a numba kernel compiles here, off the run's clock
+    compile_time = time.perf_counter() - warming
     controller.reset()
     sensor = plant.sensor
     sensor.reset(dt)
@@ -318,6 +322,12 @@ def simulate(
     series = {name: array[:j] for name, array in buf.items()}
     for array in series.values():
         array.setflags(write=False)
+    ranges = outside_range(plant.model, series["q"])
+    ranges["outside_range_time_s"] = min(ranges["outside_range_samples"] * log_every, done) * dt
+    if getattr(plant, "joint_limits", "free") != "stop":
+        message = range_warning(ranges, ranges["outside_range_time_s"])
+        if message is not None:
+            warnings.warn(message, ElbowsatWarning, stacklevel=2)
     info: dict[str, Any] = {
         "robot": getattr(plant.robot, "name", None),
         "controller": controller.name,
@@ -329,6 +339,7 @@ def simulate(
         "divergence_reason": reason,
         "diverged_at_s": t_stop,
         "wall_time_s": wall,
+        "compile_time_s": compile_time,
         "real_time_factor": (done * dt) / wall if wall > 0 else float("nan"),
         "log_every": log_every,
         "simulated_steps": done,
@@ -338,6 +349,7 @@ def simulate(
         "interrupted": interrupted,
         "interrupted_at_step": done if interrupted else None,
         "interrupted_at_s": done * dt if interrupted else None,
+        **ranges,
     }
     statistics = controller.statistics()
     if statistics:
