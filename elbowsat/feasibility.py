@@ -37,6 +37,11 @@ __all__ = ["Feasibility", "assess"]
 _MAX_SAMPLES = 100_000
 
 
+def _times(ratio: float) -> str:
+    """A demand-to-capacity ratio for a message: two decimals, or three digits from 10⁶ on (never 300 digits)."""
+    return f"{ratio:.2f}" if ratio < 1e6 else f"{ratio:.3g}"
+
+
 class Feasibility(NamedTuple):
     """Torque demands of a scenario against its actuators, per joint, in N·m.
 
@@ -93,7 +98,7 @@ class Feasibility(NamedTuple):
             over = [joint_names[k] for k in np.flatnonzero(ratio > 1).tolist()]
             out.append(
                 f"the arm cannot hold its start pose q0: it needs {self.start[i]:.3g} N·m on joint {joint_names[i]!r},"
-                f" {ratio[i]:.2f} × its ψ·ū = {self.capacity[i]:.3g} N·m (gravity, payload and w̄): it falls from"
+                f" {_times(ratio[i])} × its ψ·ū = {self.capacity[i]:.3g} N·m (gravity, payload and w̄): it falls from"
                 f" the first sample and no controller can settle it there (joints over: {', '.join(over)})"
             )
         for label, demand, feasible in (
@@ -104,7 +109,7 @@ class Feasibility(NamedTuple):
                 continue
             ratio = demand / self.capacity
             i = int(np.argmax(ratio))
-            times = f"{ratio[i]:.2f}" if ratio[i] < 1e6 else f"{ratio[i]:.3g}"  # never 300 digits
+            times = _times(ratio[i])
             over = [joint_names[k] for k in np.flatnonzero(ratio > 1).tolist()]
             if label == "hold":
                 out.append(

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -31,6 +32,15 @@ def child_env(**extra: str) -> dict[str, str]:
     env["MPLBACKEND"] = "Agg"
     env.update(extra)
     return env
+
+
+#: The columns of a sweep's row that depend on the machine's load (and on a worker's first job, which compiles).
+TIMING_COLUMNS = ("wall_time_s", "compile_time_s")
+
+
+def without_timing(row: dict[str, Any]) -> dict[str, Any]:
+    """A sweep's row without :data:`TIMING_COLUMNS`: what two runs of the same job must agree on."""
+    return {key: value for key, value in row.items() if key not in TIMING_COLUMNS}
 
 
 #: The distributions whose versions decide a run's numbers, named in pytest's header.

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import child_env
+from conftest import child_env, without_timing
 
 import elbowsat
 from elbowsat.cli import main
@@ -47,8 +47,7 @@ SWEEP = {
 
 def _without_wall(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Rows sorted by job_id, without the columns that depend on the machine's load (and on a worker's first job)."""
-    timing = ("wall_time_s", "compile_time_s")
-    return sorted(({k: v for k, v in row.items() if k not in timing} for row in rows), key=lambda r: r["job_id"])
+    return sorted(map(without_timing, rows), key=lambda r: r["job_id"])
 
 
 def _csv_rows(directory: Path) -> list[list[str]]:

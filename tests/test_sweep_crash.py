@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import child_env
+from conftest import child_env, without_timing
 from dask_processes import DaskProcesses
 from sweep_helpers import CRASH_PAYLOAD
 
@@ -32,10 +32,6 @@ duration = 0.1
 [grid]
 "plant.payload" = [0.0, 0.5, {heavy}, 1.0]
 """
-
-
-def _without_wall(row: dict[str, Any]) -> dict[str, Any]:
-    return {key: value for key, value in row.items() if key != "wall_time_s"}
 
 
 def _crash_sweep(tmp_path: Path) -> Path:
@@ -55,7 +51,7 @@ def _check_crashed_rows(sweep: Path, out: Path) -> None:
     analysis = load_analysis(out)
     assert set(analysis) == set(rows) - crashed
     for job_id in set(rows) - crashed:  # the rows of the other jobs are their runs, as run in this process
-        assert _without_wall(rows[job_id]) == _without_wall(run_job(jobs[job_id]._replace(analysis=None)).row)
+        assert without_timing(rows[job_id]) == without_timing(run_job(jobs[job_id]._replace(analysis=None)).row)
     errors = [json.loads(line) for line in (out / "errors.jsonl").read_text().splitlines()]
     assert {e["job_id"] for e in errors} == crashed and all(e["error"].startswith("crashed: ") for e in errors)
     summary = json.loads((out / "summary.json").read_text())
@@ -126,7 +122,7 @@ def test_a_scheduler_lost_mid_run_ends_the_sweep_and_a_new_one_computes_only_the
     first.scheduler.send_signal(signal.SIGKILL)
     _, err = process.communicate(timeout=60)
     assert process.returncode == 1, err
-    lines = err.splitlines()
+    lines = [line for line in err.splitlines() if not line.startswith("elbowsat: warning: job ")]  # jobs' warnings
     assert len(lines) == 1 and lines[0].startswith("elbowsat: error: lost the connection to the Dask scheduler at ")
     assert "the rows done are kept: rerun the same command to resume" in lines[0]
     kept = len(load_table(out))

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from conftest import without_timing
 from dask_processes import DaskProcesses
 
 from elbowsat.cli import main
@@ -35,7 +36,7 @@ SWEEP = {
 
 
 def _without_wall(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    return sorted(({k: v for k, v in row.items() if k != "wall_time_s"} for row in rows), key=lambda r: r["job_id"])
+    return sorted(map(without_timing, rows), key=lambda r: r["job_id"])
 
 
 @pytest.fixture(scope="module")

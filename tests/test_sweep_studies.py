@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import without_timing
 
 from elbowsat.cli import main
 from elbowsat.exceptions import SweepError
@@ -30,12 +31,12 @@ SWEEP: dict[str, Any] = {
     "cases": {"base": {}, "slow": {"trajectory.td": 1.2, "plant.input_scaling": 1.3}},
     "analysis": "sweep_helpers:peaks",
 }
-#: Without a wall time: the only column that depends on the machine.
-_MACHINE = ("job_id", "wall_time_s", "case")
+#: Without the job id and case, which name the job, and the timing, which depends on the machine.
+_MACHINE = ("job_id", "case")
 
 
 def _metrics(row: dict[str, Any]) -> dict[str, Any]:
-    return {key: value for key, value in row.items() if key not in _MACHINE}
+    return {key: value for key, value in without_timing(row).items() if key not in _MACHINE}
 
 
 def _by(rows: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
@@ -137,6 +138,7 @@ def test_the_cli_reads_cases_and_analysis_from_the_file(tmp_path: Path, capsys: 
     rows = {row["case"]: row for row in load_table(tmp_path / "out")}
     analysis = load_analysis(tmp_path / "out")
     assert [analysis[rows[name]["job_id"]]["payload"] for name in ("light", "heavy")] == [0.0, 1.0]
+    capsys.readouterr()  # the first sweep's output (its jobs' warnings)
     bad = tmp_path / "bad.toml"
     bad.write_text('analysis = "nowhere:f"\n[base]\nduration = 0.05\n')
     assert main(["sweep", str(bad), "--out", str(tmp_path / "bad")]) == 2
