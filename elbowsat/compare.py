@@ -8,6 +8,7 @@ structure shared with ``proposed`` keeps the same values.
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 import queue as queue_module
@@ -22,9 +23,9 @@ from typing import Any
 from elbowsat._validation import format_choices
 from elbowsat._version import versions
 from elbowsat.controllers import CONTROLLERS
-from elbowsat.exceptions import ElbowsatError, OptionError, ScenarioError
+from elbowsat.exceptions import ElbowsatError, OptionError, RunFileError, ScenarioError
 from elbowsat.io import write_json
-from elbowsat.sim.result import SimulationResult, load_result
+from elbowsat.sim.result import SimulationResult, check_meta, load_result
 from elbowsat.sim.scenario import Scenario
 
 __all__ = [
@@ -35,6 +36,7 @@ __all__ = [
     "compare",
     "default_controllers",
     "parse_controllers",
+    "read_comparison",
     "scenario_label",
 ]
 
@@ -257,3 +259,28 @@ def compare(
     }
     write_json(directory / COMPARISON_FILE, content)
     return ComparisonResult(directory=directory, rows=rows, scenario=scenario.to_dict(), label=label)
+
+
+def read_comparison(folder: str | os.PathLike[str]) -> tuple[dict[str, Any], list[str]]:
+    """``comparison.json`` of ``folder`` as input: its content and the runs that succeeded, in order.
+
+    A comparison's runs are its own subfolders: a name such as ``../elsewhere`` is refused, and the
+    scenario is validated with the scenario's schema (:func:`~elbowsat.sim.result.check_meta`).
+
+    Raises:
+        RunFileError: If the file cannot be read, is malformed, or names a run outside ``folder``.
+    """
+    where = Path(folder) / COMPARISON_FILE
+    try:
+        content = json.loads(where.read_text(encoding="utf-8"))
+        names = [row["controller"] for row in content["controllers"] if "error" not in row]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise RunFileError(f"cannot read {where}: {exc}") from exc
+    for name in names:  # a run of the comparison is a folder inside it, never ../elsewhere
+        if not (isinstance(name, str) and name not in ("", ".", "..") and Path(name).name == name):
+            raise RunFileError(
+                f"{where} names the run {name!r}, which is not a folder inside {folder}: a comparison's runs are"
+                " its own subfolders; rerun `elbowsat compare`"
+            )
+    check_meta({"scenario": content.get("scenario")}, str(where))
+    return content, names

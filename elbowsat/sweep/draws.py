@@ -17,7 +17,12 @@ from numpy.typing import NDArray
 from elbowsat._validation import format_choices
 from elbowsat.exceptions import SweepError
 
-__all__ = ["DISTRIBUTIONS", "Distribution", "parse_distribution"]
+__all__ = ["DISTRIBUTIONS", "MAX_JOBS", "Distribution", "check_jobs", "parse_distribution"]
+
+#: Most jobs in one sweep (its draws, its plan and the set of its job ids are held in memory).
+MAX_JOBS = 1_000_000
+#: Memory one job takes in the driver before it runs, in bytes (its draw, its row): for the estimate.
+BYTES_PER_JOB = 2048
 
 #: The distributions a ``[random]`` key may use, with the form of their parameters.
 DISTRIBUTIONS = {
@@ -115,3 +120,13 @@ def parse_distribution(key: str, table: Any) -> Distribution:
             raise SweepError(f"random key {key!r}: choice needs a non-empty list of values, got {value!r}")
         return Distribution(key, kind, tuple(value))
     return Distribution(key, kind, _pair(key, kind, value))
+
+
+def check_jobs(jobs: int, what: str) -> None:
+    """Refuse a sweep of more than :data:`MAX_JOBS` jobs before anything of it is drawn or allocated."""
+    if jobs > MAX_JOBS:
+        estimate = jobs * BYTES_PER_JOB / 2**30
+        raise SweepError(
+            f"{what} makes {jobs:.3g} jobs, above the limit of {MAX_JOBS:,}: their draws and rows would take"
+            f" about {estimate:.3g} GiB; lower [random] n, the seeds or the grid, or split the sweep"
+        )

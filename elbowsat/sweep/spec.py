@@ -50,7 +50,7 @@ from elbowsat.exceptions import ScenarioError, SweepError
 from elbowsat.sim import Scenario, scenario_keys, shipped_scenarios
 from elbowsat.sweep.analysis import resolve_analysis
 from elbowsat.sweep.cases import CASE_COLUMN, parse_cases
-from elbowsat.sweep.draws import Distribution, parse_distribution
+from elbowsat.sweep.draws import Distribution, check_jobs, parse_distribution
 from elbowsat.sweep.jobs import Job
 
 if sys.version_info >= (3, 11):
@@ -63,10 +63,6 @@ __all__ = ["SWEEP_KEYS", "SweepSpec", "job_id", "load_sweep"]
 #: Top-level keys of a sweep file.
 SWEEP_KEYS = ("base", "controllers", "seeds", "timeout", "grid", "random", "cases", "analysis")
 #: Scenario keys that are axes of their own (``controllers``, ``seeds``), not dotted keys.
-#: Most jobs in one sweep (its draws, its plan and its table are held in memory).
-MAX_JOBS = 1_000_000
-#: Memory one job takes in the driver before it runs, in bytes (its draw, its row): for the estimate.
-BYTES_PER_JOB = 2048
 _AXES = {"controller": "controllers = [...]", "seed": "seeds = [...]"}
 
 
@@ -275,7 +271,7 @@ def _check_value(base: dict[str, Any], key: str, value: Any, where: str, control
 
 def _integers(value: Any, key: str) -> tuple[int, ...]:
     if isinstance(value, int) and not isinstance(value, bool) and value >= 0:
-        _check_jobs(value, f"{key} = {value}")
+        check_jobs(value, f"{key} = {value}")
         return tuple(range(value))  # seeds = N means 0, 1, ..., N-1
     if not isinstance(value, list) or not all(
         isinstance(x, int) and not isinstance(x, bool) and 0 <= x < 2**63 for x in value
@@ -284,16 +280,6 @@ def _integers(value: Any, key: str) -> tuple[int, ...]:
             f"sweep key {key!r} must be a list of integers in [0, 2**63) (or a count N for 0..N-1), got {value!r}"
         )
     return tuple(value)
-
-
-def _check_jobs(jobs: int, what: str) -> None:
-    """Refuse a sweep of more than :data:`MAX_JOBS` jobs before anything of it is drawn or allocated."""
-    if jobs > MAX_JOBS:
-        estimate = jobs * BYTES_PER_JOB / 2**30
-        raise SweepError(
-            f"{what} makes {jobs:.3g} jobs, above the limit of {MAX_JOBS:,}: their draws and rows would take"
-            f" about {estimate:.3g} GiB; lower [random] n, the seeds or the grid, or split the sweep"
-        )
 
 
 def load_sweep(
@@ -373,7 +359,7 @@ def load_sweep(
         if not (isinstance(random_seed, int) and not isinstance(random_seed, bool) and 0 <= random_seed < 2**63):
             raise SweepError(f"[random] seed must be an integer in [0, 2**63), got {random_seed!r}")
         points = math.prod(len(v) for v in grid.values()) * len(seeds) * len(controllers)
-        _check_jobs(n_random * points, f"[random] n = {n_random}")  # before a single draw
+        check_jobs(n_random * points, f"[random] n = {n_random}")  # before a single draw
         for key, dist in random.items():
             sample = dist.draw(np.random.default_rng(random_seed), 1)
             _check_value(base, key, sample[0], "random", first)
@@ -412,7 +398,7 @@ def load_sweep(
         cases,
         analysis,
     )
-    _check_jobs(len(spec), "the sweep")
+    check_jobs(len(spec), "the sweep")
     if len(spec) == 0:
         empty = [f"grid key {k!r}" for k, v in grid.items() if not v]
         empty += ["controllers"] if not controllers else []

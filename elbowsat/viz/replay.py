@@ -37,7 +37,7 @@ import pinocchio as pin
 from elbowsat.exceptions import ElbowsatError, ReplayError, RunFileError
 from elbowsat.io import output_file
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
-from elbowsat.sim.result import RUN_FILE, SimulationResult, check_meta, load_result
+from elbowsat.sim.result import RUN_FILE, SimulationResult, load_result
 from elbowsat.viz import meshes as mesh_files
 from elbowsat.viz.scene import FPS, draw, make_actor, node_name
 from elbowsat.viz.server import LOOPBACK, Server, start_server, stop_server
@@ -262,22 +262,10 @@ def _single(run: SimulationResult, origin: Path | None) -> _Run:
 
 def _comparison(folder: Path) -> tuple[str, list[_Run]]:
     """The successful runs of a comparison folder, in the order of ``comparison.json``."""
-    from elbowsat.compare import COMPARISON_FILE
+    from elbowsat.compare import COMPARISON_FILE, read_comparison
 
-    where = folder / COMPARISON_FILE
     try:
-        content = json.loads(where.read_text(encoding="utf-8"))
-        names = [row["controller"] for row in content["controllers"] if "error" not in row]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ReplayError(f"cannot read {where}: {exc}") from exc
-    for name in names:  # a run of the comparison is a folder inside it, never ../elsewhere
-        if not (isinstance(name, str) and name not in ("", ".", "..") and Path(name).name == name):
-            raise ReplayError(
-                f"{where} names the run {name!r}, which is not a folder inside {folder}: a comparison's runs are"
-                " its own subfolders; rerun `elbowsat compare`"
-            )
-    try:
-        check_meta({"scenario": content.get("scenario")}, str(where))
+        content, names = read_comparison(folder)
     except RunFileError as exc:
         raise ReplayError(str(exc)) from None
     found = [name for name in names if (folder / name).is_dir() and not (folder / name).is_symlink()]
