@@ -332,3 +332,44 @@ def test_replay_of_any_metadata_never_crashes(top, inner):
         code = main(["replay", str(folder), "--html", str(folder / "page.html"), "--mesh", "none"])
     _check_outcome(code, buffer.getvalue())
     assert code in (0, 2)
+
+
+OUT_KINDS = ("new", "dot", "empty_text", "dot_dot", "file", "fifo", "link_to_empty", "link_to_file", "dangling_link")
+
+
+@settings(max_examples=15, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(kind=st.sampled_from(OUT_KINDS), overwrite=st.booleans())
+def test_any_out_path_is_a_run_or_one_line(kind, overwrite):
+    """`--out` of every kind: a run written into the path (through a link), or one line before the run."""
+    import os
+
+    folder = WORK / f"out{next(_COUNTER)}"
+    folder.mkdir()
+    (folder / "s.toml").write_text("duration = 0.002\n", encoding="utf-8")
+    target = {"dot": ".", "empty_text": "", "dot_dot": ".."}.get(kind, str(folder / "out"))
+    if kind == "file":
+        (folder / "out").write_text("x")
+    elif kind == "fifo":
+        os.mkfifo(folder / "out")
+    elif kind.startswith("link") or kind == "dangling_link":
+        real = folder / "real"
+        if kind == "link_to_empty":
+            real.mkdir()
+        elif kind == "link_to_file":
+            real.write_text("x")
+        (folder / "out").symlink_to(real)
+    args = ["simulate", "s.toml", "--no-figures", "--out", target, *(["--overwrite"] if overwrite else [])]
+    buffer = io.StringIO()
+    here = os.getcwd()
+    os.chdir(folder)  # `.`, `""` and `..` are the test's folder and its parent
+    try:
+        with contextlib.redirect_stderr(buffer), contextlib.redirect_stdout(io.StringIO()):
+            code = main(args)
+    finally:
+        os.chdir(here)
+    _check_outcome(code, buffer.getvalue())
+    assert code in (0, 2)
+    if code == 0:
+        written = Path(os.path.realpath(folder / "out"))
+        assert (written / "run.npz").is_file()
+    assert not [p.name for p in folder.iterdir() if p.name.endswith((".partial", ".old", ".tmp"))]
