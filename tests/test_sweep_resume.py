@@ -61,6 +61,7 @@ DAMAGES = {
     "job_twice": lambda lines: [*lines, lines[1]],
     "empty_job_id": _middle(lambda line: b"," + line.split(b",", 1)[1]),
     "damaged_header": lambda lines: [lines[0][:4] + b"\0" + lines[0][4:], *lines[1:]],
+    "renamed_column": lambda lines: [lines[0].replace(b"job_id", b"job_ie", 1), *lines[1:]],
     "garbage_line": lambda lines: [*lines[:3], b"\x00\x01garbage,,\n", *lines[3:]],
 }
 
@@ -116,11 +117,7 @@ def test_any_byte_damage_leaves_a_table_of_distinct_well_formed_rows(finished, t
     original = {row["job_id"] for row in load_table(finished / "out")}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ElbowsatWarning)
-        try:
-            table = ResultTable(folder, columns)
-        except Exception as exc:  # only a header that parses as other columns is refused
-            assert "other columns" in str(exc)
-            return
+        table = ResultTable(folder, columns, repair_header=True)  # as run_sweep opens it
     with table:
         done = set(table.done)
     lines = (folder / RESULTS_FILE).read_bytes().splitlines(keepends=True)

@@ -188,7 +188,10 @@ def run_sweep(
         tic = time.perf_counter()
         computed = 0
         jobs = {job.job_id for job in spec.jobs()}  # a damaged row's id is not one of them
-        with ResultTable(directory, columns, analysis=spec.analysis is not None, jobs=jobs) as table:
+        # the folder's sweep.json has this sweep's fingerprint and versions: another header is damage
+        with ResultTable(
+            directory, columns, analysis=spec.analysis is not None, jobs=jobs, repair_header=True
+        ) as table:
             reused = len(table.done)
             if progress is not None:
                 progress(reused, total)

@@ -138,12 +138,15 @@ class ResultTable:
         columns: The header (:func:`table_columns`).
         analysis: Also keep ``analysis.jsonl`` (a sweep with an ``analysis``).
         jobs: The sweep's job ids; on resume, a row of another id (a damaged one) is set aside.
+        repair_header: Take a header other than ``columns`` for damage, set it aside and rewrite it
+            (the caller knows the folder is this sweep's, by the same versions), instead of refusing.
 
     Attributes:
         done: The job ids of the rows already in the table.
 
     Raises:
-        SweepError: If an existing table has another header (another sweep or version).
+        SweepError: If an existing table has another header (another sweep or version), without
+            ``repair_header``.
     """
 
     def __init__(
@@ -153,10 +156,12 @@ class ResultTable:
         *,
         analysis: bool = False,
         jobs: Container[str] | None = None,
+        repair_header: bool = False,
     ) -> None:
         self.path = Path(directory) / RESULTS_FILE
         self.columns = list(columns)
         self.jobs = jobs
+        self.repair_header = repair_header
         self.done: set[str] = set()
         if self.path.exists() or self.path.is_symlink():
             output_file(self.path)  # a regular file (a link's target), never a device
@@ -185,6 +190,8 @@ class ResultTable:
         if not lines:
             return set()
         header = parse_line(lines[0], None)
+        if header is not None and header != self.columns and self.repair_header:
+            header = None  # this sweep's folder, by these versions: the header was damaged
         if header is not None and header != self.columns:
             raise SweepError(
                 f"{self.path} has other columns than this sweep (another version of elbowsat?):"
