@@ -148,3 +148,26 @@ def test_a_signal_after_the_last_sample_still_draws_the_figures(tmp_path, monkey
 
     assert {p.name for p in out.iterdir()} == {"metrics.json", "run.npz", "scenario.json", *FIGURES}
     assert json.loads((out / "metrics.json").read_text())["status"] != "interrupted"
+
+
+def test_a_signal_after_the_last_run_of_a_comparison_still_draws_its_figures(tmp_path, monkeypatch):
+    """The same for compare: SIGINT while comparison.json is written, after every run ended."""
+    from elbowsat import cli, compare
+
+    write = compare.write_json
+
+    def signal_then_write(path, content):
+        os.kill(os.getpid(), signal.SIGINT)
+        return write(path, content)
+
+    monkeypatch.setattr(compare, "write_json", signal_then_write)
+    scenario = tmp_path / "short.toml"
+    scenario.write_text("duration = 0.05\n", encoding="utf-8")
+    out = tmp_path / "C"
+    assert (
+        cli.main(["compare", str(scenario), "--controllers", "oracle,pd-gravity", "--workers", "1", "--out", str(out)])
+        == 130
+    )
+    assert any(p.suffix == ".png" for p in out.iterdir())
+    rows = json.loads((out / "comparison.json").read_text())["controllers"]
+    assert all(row["status"] != "interrupted" for row in rows)

@@ -154,7 +154,7 @@ def compare_command(args: argparse.Namespace) -> int:
             result = compare(
                 scenario, names, folder.path, workers=args.workers, progress=progress, stop=stop, label=scenario_name
             )
-        interrupted = stop() or any(row.get("interrupted") for row in result.rows)
+        interrupted = any(row.get("interrupted") for row in result.rows)  # a signal after the runs: figures
         runs = result.results()
         if runs and not args.no_figures and not interrupted:
             from elbowsat.viz.plotting import save_comparison_figures
