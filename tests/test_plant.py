@@ -182,7 +182,9 @@ def test_continuous_joints_stay_on_the_circle(continuous_elbow_urdf):
         ({"disturbance": -0.01}, "disturbance must be a non-negative"),
         ({"disturbance": float("inf")}, "disturbance must be a non-negative"),
         ({"payload": -1.0}, "payload must be a non-negative"),
-        ({"substeps": 0}, "substeps must be at least 1"),
+        ({"substeps": 0}, "substeps must be between 1 and 100000"),
+        ({"substeps": 100_001}, "substeps must be between 1 and 100000"),
+        ({"delay": 100_001}, "delay must be a whole number of control periods between 0 and 100000"),
     ],
 )
 def test_invalid_plant_settings(elbow, kwargs, pattern):
