@@ -50,6 +50,7 @@ from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
 from elbowsat.controllers.kernels import resolve_kernel
 from elbowsat.controllers.sliding import sliding_errors
+from elbowsat.controllers.tunable import Tunable
 from elbowsat.model_reference import ModelReference, ReferenceMaps
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.regressor import Regressor, make_regressor
@@ -114,6 +115,15 @@ class NextState(NamedTuple):
         )
 
 
+#: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
+TUNABLES = (
+    Tunable("Lambda", 0.5, 50.0, source="1/s; default 5: the default ×1/10 to ×10 (log)"),
+    Tunable("K", 0.1, 10.0, relative=True, source="the sampling-aware default rule ×1/10 to ×10 (log)"),
+    Tunable("Gamma", 0.03, 30.0, source="default 3: ×1/100 to ×10 (log)"),
+    Tunable("k3", 1.0, 1000.0, source="1/s; default 75: the robust term's adaptation, ×1/75 to ×13 (log)"),
+)
+
+
 class AdaptiveSaturatedController(Controller):
     """Adaptive control with input saturation, unknown input scaling and disturbances.
 
@@ -143,6 +153,7 @@ class AdaptiveSaturatedController(Controller):
     _pending: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None
 
     name = "proposed"
+    tunables: tuple[Tunable, ...] = TUNABLES
     options = (*(f.name for f in fields(AdaptiveSaturatedGains)), "regressor")
     constructor_options = ("regressor",)
 

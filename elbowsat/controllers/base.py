@@ -16,6 +16,7 @@ from elbowsat.models.robots import Robot
 from elbowsat.saturation import saturate
 
 if TYPE_CHECKING:
+    from elbowsat.controllers.tunable import Tunable
     from elbowsat.plants.base import Plant
     from elbowsat.trajectories.base import Trajectory
 
@@ -90,6 +91,13 @@ class Controller(ABC):
 
     #: Whether the controller is a reference that knows the true plant (left out of "best" claims).
     is_reference: bool = False
+
+    #: Whether the controller reads the future of q_d (a predictive controller), not only its present.
+    needs_future: bool = False
+
+    #: The gains ``elbowsat benchmark`` may tune, declared in the controller's own module
+    #: (:class:`~elbowsat.controllers.tunable.Tunable`); none for a reference.
+    tunables: tuple[Tunable, ...] = ()
 
     @classmethod
     def from_options(

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import broadcast, gain_values
 from elbowsat.controllers.sampling import K_MARGIN
+from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import InvalidGainError
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.robots import Robot
@@ -30,6 +31,10 @@ __all__ = ["DEFAULT_NATURAL_FREQUENCY", "ComputedTorqueController"]
 
 #: Default natural frequency ω_n of the error dynamics of computed torque, in rad/s.
 DEFAULT_NATURAL_FREQUENCY = 10.0
+
+
+#: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
+TUNABLES = (Tunable("omega_n", 1.0, 100.0, source="rad/s; default 10: ×1/10 to ×10 (log)"),)
 
 
 class ComputedTorqueController(Controller):
@@ -48,6 +53,7 @@ class ComputedTorqueController(Controller):
     """
 
     name = "computed-torque"
+    tunables: tuple[Tunable, ...] = TUNABLES
     options: tuple[str, ...] = ("omega_n", "nominal_scale")
 
     def __init__(

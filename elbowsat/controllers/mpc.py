@@ -46,6 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import broadcast, gain_values
 from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem, true_plant
+from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import InvalidGainError
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.robots import Robot
@@ -129,6 +130,14 @@ class MPCOptions:
         return count
 
 
+#: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
+TUNABLES = (
+    Tunable("horizon", 0.1, 1.0, source="s; default 0.4 (log)"),
+    Tunable("position", 10.0, 100000.0, source="default 1000: ×1/100 to ×100 (log)"),
+    Tunable("control", 0.0001, 1.0, source="default 0.01: ×1/100 to ×100 (log)"),
+)
+
+
 class MPCController(Controller):
     """Receding-horizon tracking with the torque box, on the nominal model.
 
@@ -145,6 +154,8 @@ class MPCController(Controller):
     """
 
     name = "mpc"
+    needs_future = True
+    tunables: tuple[Tunable, ...] = TUNABLES
     options: tuple[str, ...] = (
         "horizon", "knot", "solve_rate", "max_iterations", "integrator",
         "position", "velocity", "control", "terminal", "nominal_scale",
@@ -322,6 +333,7 @@ class MPCOracleController(MPCController):
     """
 
     name = "mpc-oracle"
+    tunables: tuple[Tunable, ...] = ()
     options = tuple(key for key in MPCController.options if key != "nominal_scale")
     is_reference = True
 

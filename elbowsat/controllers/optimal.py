@@ -130,6 +130,7 @@ class OptimalController(Controller):
     name = "optimal"
     options = ("knot", "settle", "max_iterations", "integrator", "position", "velocity", "control", "terminal")
     is_reference = True
+    needs_future = True
 
     def __init__(
         self,

@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from elbowsat.controllers.computed_torque import ComputedTorqueController
+from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import ScenarioError
 from elbowsat.models.robots import Robot
 
@@ -32,6 +33,7 @@ class OracleController(ComputedTorqueController):
     name = "oracle"
     options = ("omega_n",)
     is_reference = True
+    tunables: tuple[Tunable, ...] = ()
 
     @classmethod
     def for_plant(cls, plant: Plant, *, dt: float = 0.001, omega_n: float | None = None) -> OracleController:

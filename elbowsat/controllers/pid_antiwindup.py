@@ -45,6 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import gain_values, smallest_effective_inertia
+from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import InvalidGainError
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.robots import Robot
@@ -120,6 +121,15 @@ class PIDGains:
         return {"omega": omega, "Kp": Kp, "Kd": Kd, "Ki": Kp / Ti, "Ti": Ti, "Td": Td, "Tt": Tt}
 
 
+#: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
+TUNABLES = (
+    Tunable("omega0", 10.0, 1000.0, source="rad/s; default 100: ×1/10 to ×10 (log)"),
+    Tunable("zeta", 0.4, 2.5, log=False, source="default 1: under- to over-damped (uniform)"),
+    Tunable("sampling", 0.02, 1.0, source="default 0.2, below the stability bound 2 (log)"),
+    Tunable("ti_ratio", 3.0, 300.0, source="default 30: ×1/10 to ×10 (log)"),
+)
+
+
 class PIDAntiWindupController(Controller):
     """PID per joint, gravity feedforward from the nominal model, anti-windup.
 
@@ -131,6 +141,7 @@ class PIDAntiWindupController(Controller):
     """
 
     name = "pid-antiwindup"
+    tunables: tuple[Tunable, ...] = TUNABLES
     options = ("omega0", "zeta", "sampling", "ti_ratio", "tracking_time", "anti_windup", "nominal_scale")
 
     def __init__(

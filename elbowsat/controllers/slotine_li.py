@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
 from elbowsat.controllers.sliding import sliding_errors
+from elbowsat.controllers.tunable import Tunable
 from elbowsat.models.regressor import Regressor, make_regressor
 from elbowsat.models.robots import Robot
 
@@ -26,6 +27,14 @@ if TYPE_CHECKING:
     pass
 
 __all__ = ["SlotineLiController"]
+
+
+#: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
+TUNABLES = (
+    Tunable("Lambda", 0.5, 50.0, source="1/s; default 5: the default ×1/10 to ×10 (log)"),
+    Tunable("K", 0.1, 10.0, relative=True, source="the sampling-aware default rule ×1/10 to ×10 (log)"),
+    Tunable("Gamma", 0.03, 30.0, source="default 3: ×1/100 to ×10 (log)"),
+)
 
 
 class SlotineLiController(Controller):
@@ -40,6 +49,7 @@ class SlotineLiController(Controller):
     """
 
     name = "slotine-li"
+    tunables: tuple[Tunable, ...] = TUNABLES
     options: tuple[str, ...] = ("Lambda", "K", "Gamma", "theta_hat0", "theta_hat0_scale", "regressor")
     constructor_options: tuple[str, ...] = ("regressor",)
 
