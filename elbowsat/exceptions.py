@@ -96,3 +96,11 @@ class SweepAbortedError(ElbowsatError, RuntimeError):
 
 class KernelError(ElbowsatError, ValueError):
     """An unknown compute kernel was asked for (``kernel=`` or the ``ELBOWSAT_KERNEL`` variable)."""
+
+
+class BenchmarkError(ElbowsatError, ValueError):
+    """A benchmark spec is malformed: unknown controller or gain, an empty range, a zero budget or set size."""
+
+
+class GainsFileError(ElbowsatError, ValueError):
+    """A ``--gains`` file is malformed, or was tuned for another robot or controller."""

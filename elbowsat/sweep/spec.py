@@ -19,7 +19,9 @@ A sweep is a base scenario, the controllers, the seeds, a ``[grid]`` of dotted s
     [cases."friction 10 %"]            # optional: named sets of keys varied together
     "plant.coulomb_friction" = [1.3, 0.4]
 
-and, before the tables, ``analysis = "mystudy:measure"`` (optional: a function of each run,
+``[gains.<controller>]`` tables (optional) give one controller its own ``[controller]`` keys, as
+``--gains FILE`` does with a tuned gain file of ``elbowsat benchmark``; and, before the tables,
+``analysis = "mystudy:measure"`` (optional: a function of each run,
 called in the worker). The jobs are (case × grid point × draw) × seeds × controllers; the ``n``
 draws are the same for every grid point (:mod:`~elbowsat.sweep.cases`,
 :mod:`~elbowsat.sweep.analysis`). Each override is applied onto the base scenario's keys and the
@@ -61,7 +63,7 @@ else:  # pragma: no cover
 __all__ = ["SWEEP_KEYS", "SweepSpec", "job_id", "load_sweep"]
 
 #: Top-level keys of a sweep file.
-SWEEP_KEYS = ("base", "controllers", "seeds", "timeout", "grid", "random", "cases", "analysis")
+SWEEP_KEYS = ("base", "controllers", "seeds", "timeout", "grid", "random", "cases", "analysis", "gains")
 #: Scenario keys that are axes of their own (``controllers``, ``seeds``), not dotted keys.
 _AXES = {"controller": "controllers = [...]", "seed": "seeds = [...]"}
 
@@ -131,6 +133,7 @@ class SweepSpec:
         timeout: Per-job wall-time limit in s, or None.
         cases: Case name → its dotted keys and values (empty: no ``[cases]``).
         analysis: The per-job analysis as ``module:function``, or None.
+        gains: Controller name → its own ``[controller]`` keys, over the base's (empty: none).
     """
 
     base: dict[str, Any]
@@ -143,6 +146,7 @@ class SweepSpec:
     timeout: float | None = None
     cases: dict[str, dict[str, Any]] = field(default_factory=dict)
     analysis: str | None = None
+    gains: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def swept_keys(self) -> list[str]:
@@ -198,6 +202,8 @@ class SweepSpec:
             for seed in self.seeds:
                 for name in self.controllers:
                     scenario = {**(data if data is not None else raw), "controller": name, "seed": seed}
+                    if name in self.gains:
+                        scenario["controller_options"] = {**scenario["controller_options"], **self.gains[name]}
                     identity = job_id(scenario, name, seed, index, case)
                     accepted = CONTROLLERS[name].options
                     options = scenario.get("controller_options", {})
@@ -220,6 +226,7 @@ class SweepSpec:
             "timeout": self.timeout,
             **({"cases": self.cases} if self.cases else {}),
             **({"analysis": self.analysis} if self.analysis else {}),
+            **({"gains": self.gains} if self.gains else {}),
         }
 
     def fingerprint(self) -> str:
@@ -267,6 +274,22 @@ def _check_value(base: dict[str, Any], key: str, value: Any, where: str, control
         Scenario.from_dict(_apply(base, {key: value}), controller=controller)
     except ScenarioError as exc:
         raise SweepError(f"{where} {key!r} = {value!r}: {exc}") from exc
+
+
+def _gains(table: Any, controllers: tuple[str, ...]) -> dict[str, dict[str, Any]]:
+    """``[gains.<controller>]``: each a controller of the sweep, with only keys that controller takes."""
+    if not isinstance(table, Mapping) or not all(isinstance(v, Mapping) for v in table.values()):
+        raise SweepError(f"sweep key 'gains' must be a table of [gains.<controller>] tables, got {table!r}")
+    for name, options in table.items():
+        if name not in controllers:
+            raise SweepError(f"[gains.{name}] is not a controller of the sweep ({format_choices(controllers)})")
+        unknown = [key for key in options if key not in CONTROLLERS[name].options]
+        if unknown:
+            raise SweepError(
+                f"[gains.{name}] {unknown[0]!r} is not an option of {name!r}:"
+                f" valid keys are {format_choices(CONTROLLERS[name].options)}"
+            )
+    return {str(name): dict(options) for name, options in table.items()}
 
 
 def _integers(value: Any, key: str) -> tuple[int, ...]:
@@ -379,6 +402,7 @@ def load_sweep(
             raise SweepError(
                 f"controller.{option} is an option of none of the sweep's controllers ({format_choices(controllers)})"
             )
+    gains = _gains(data.get("gains", {}), controllers)
     spec = SweepSpec(
         base,
         controllers,
@@ -390,6 +414,7 @@ def load_sweep(
         None if timeout is None else float(timeout),
         cases,
         analysis,
+        gains,
     )
     if len(spec) == 0:
         empty = [f"grid key {k!r}" for k, v in grid.items() if not v]
