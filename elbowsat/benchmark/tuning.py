@@ -6,8 +6,11 @@ n of every tuned controller runs as one sweep of the training tasks (``DIR/tunin
 trial-NNN``, through :func:`elbowsat.sweep.run_sweep` on the shared backend), so the workers stay
 busy and a trial interrupted half way resumes with the rows it has.
 
-Trial n's sampler is a TPE sampler seeded from the benchmark's seed, the robot, the controller and
-n, built afresh for that trial: the suggestions depend only on the seed and the trials before, so a
+Trial 0 of every study is the controller's shipped defaults
+(:meth:`~elbowsat.controllers.tunable.Tunable.start`, clipped into the range), so that tuning
+starts where a user would, and the tuned gains do no worse than the defaults on the training
+tasks. Trial n ≥ 1's sampler is a TPE sampler seeded from the benchmark's seed, the robot, the
+controller and n, built afresh for that trial: the suggestions depend only on the seed and the trials before, so a
 resumed tuning draws what an uninterrupted one would have. A trial left running by an interrupt is
 finished with the parameters it was given. The objective is
 :func:`~elbowsat.benchmark.objective.geometric_mean` of
@@ -19,7 +22,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -41,11 +44,13 @@ class Searched:
         controller: The controller's name.
         tunables: Its gains and ranges.
         defaults: The default rule's value of each relative gain on this robot.
+        start: The searched numbers of the shipped defaults (trial 0); a gain left out is drawn.
     """
 
     controller: str
     tunables: tuple[Tunable, ...]
     defaults: dict[str, Any]
+    start: dict[str, float] = field(default_factory=dict)
 
     def gains(self, params: Mapping[str, float]) -> dict[str, Any]:
         """The ``[controller]`` keys for the searched numbers."""
@@ -82,6 +87,8 @@ def _params(study: Any, number: int, searched: Searched, seed: int, robot: str, 
     if number < len(trials):
         trial = trials[number]
         return dict(trial.params), trial.state == optuna.trial.TrialState.RUNNING
+    if number == 0 and searched.start:
+        study.enqueue_trial(searched.start)
     study.sampler = optuna.samplers.TPESampler(
         seed=_seed(seed, robot, searched.controller, number),
         n_startup_trials=min(STARTUP_TRIALS, max(1, budget // 3)),
@@ -107,7 +114,7 @@ def tune(
     budget: int,
     seed: int,
     backend: Backend,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[], Callable[[int, int], None]] | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) every controller's study on ``robot`` up to ``budget`` trials.
 
@@ -119,7 +126,7 @@ def tune(
         budget: Trials per controller.
         seed: The benchmark's seed.
         backend: The sweep backend, shared and left open.
-        progress: Called as ``progress(done, total)`` by each trial's sweep.
+        progress: Gives, for each trial's sweep, the ``progress(done, total)`` that sweep calls.
 
     Returns:
         Controller → its best trial as ``{"number", "value", "params", "gains", "values"}``, the
@@ -143,7 +150,7 @@ def tune(
         gains = {s.controller: s.gains(params[s.controller]) for s in searched}
         spec = dataclasses.replace(train, controllers=tuple(gains), gains=gains)
         folder = out / "tuning" / key / f"trial-{number:03d}"
-        run_sweep(spec, folder, backend=backend, figures=False, progress=progress)
+        run_sweep(spec, folder, backend=backend, figures=False, progress=None if progress is None else progress())
         if pending:
             rows = load_table(folder)
             for name in pending:

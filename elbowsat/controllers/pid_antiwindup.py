@@ -123,10 +123,10 @@ class PIDGains:
 
 #: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
 TUNABLES = (
-    Tunable("omega0", 10.0, 1000.0, source="rad/s; default 100: ×1/10 to ×10 (log)"),
-    Tunable("zeta", 0.4, 2.5, log=False, source="default 1: under- to over-damped (uniform)"),
-    Tunable("sampling", 0.02, 1.0, source="default 0.2, below the stability bound 2 (log)"),
-    Tunable("ti_ratio", 3.0, 300.0, source="default 30: ×1/10 to ×10 (log)"),
+    Tunable("omega0", 10.0, 1000.0, source="rad/s; default 100: ×1/10 to ×10 (log)", default=PIDGains.omega0),
+    Tunable("zeta", 0.4, 2.5, log=False, source="default 1: under- to over-damped (uniform)", default=PIDGains.zeta),
+    Tunable("sampling", 0.02, 1.0, source="default 0.2, below the stability bound 2 (log)", default=PIDGains.sampling),
+    Tunable("ti_ratio", 3.0, 300.0, source="default 30: ×1/10 to ×10 (log)", default=PIDGains.ti_ratio),
 )
 
 

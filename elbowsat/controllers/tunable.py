@@ -32,6 +32,8 @@ class Tunable:
         relative: The value searched is a factor of the default rule's value on the robot
             (a vector gain stays a vector); else the value itself.
         source: Where the range comes from, in one line (docs/benchmark.md lists them).
+        default: The shipped default in the searched units, where the controller's
+            ``describe()`` does not report it (None: read it from there; a relative gain's is 1).
 
     Raises:
         InvalidGainError: If the range is empty, not finite, or not positive for a log range.
@@ -43,6 +45,7 @@ class Tunable:
     log: bool = True
     relative: bool = False
     source: str = ""
+    default: float | None = None
 
     def __post_init__(self) -> None:
         low, high = float(self.low), float(self.high)
@@ -57,7 +60,29 @@ class Tunable:
 
     def with_range(self, low: float, high: float) -> Tunable:
         """The same gain over another range (validated)."""
-        return Tunable(self.name, low, high, self.log, self.relative, "the benchmark spec")
+        return Tunable(self.name, low, high, self.log, self.relative, "the benchmark spec", self.default)
+
+    def start(self, settings: Mapping[str, Any]) -> float | None:
+        """The searched number that reproduces the shipped default, clipped into the range; None if unknown.
+
+        Args:
+            settings: The controller's ``describe()`` on the robot.
+        """
+        value: float
+        if self.relative:
+            value = 1.0
+        elif self.default is not None:
+            value = self.default
+        else:
+            try:
+                reported = default_value(settings, self.name)
+            except InvalidGainError:
+                return None
+            values = reported if isinstance(reported, list) else [reported]
+            if not values or not all(isinstance(x, (int, float)) for x in values):
+                return None
+            value = float(sorted(values)[len(values) // 2])  # a per-joint default: its median entry
+        return min(max(float(value), self.low), self.high)
 
     def value(self, searched: float, default: Any) -> Any:
         """The ``[controller]`` value for the searched number: itself, or ``searched`` × the default.
@@ -82,6 +107,7 @@ class Tunable:
             "log": self.log,
             "relative": self.relative,
             "source": self.source,
+            "default": self.default,
         }
 
 
