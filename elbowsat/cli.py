@@ -1,10 +1,11 @@
-"""The ``elbowsat`` command line: ``simulate``, ``compare``, ``replay``, ``robots``, ``bench`` and ``sweep``.
+"""The ``elbowsat`` command line: simulate, compare, replay, robots, bench, sweep and benchmark.
 
 User errors print one line, ``elbowsat: error: ...``, and exit with status 2; a run that diverged
 is saved, reported in one line, and exits with status 1. SIGINT and SIGTERM during a run save the
 samples done so far (status ``interrupted``) and exit with 130 and 143. This module parses the
 arguments; each command's handler lives beside what it drives (:mod:`elbowsat.sim.commands`,
-:mod:`elbowsat.viz.command`, :mod:`elbowsat.sweep.command`), imported only when it runs.
+:mod:`elbowsat.viz.command`, :mod:`elbowsat.sweep.command`, :mod:`elbowsat.benchmark.command`),
+imported only when it runs.
 """
 
 from __future__ import annotations
@@ -92,6 +93,7 @@ def _parser() -> argparse.ArgumentParser:
     simulate.add_argument(
         "--overwrite", action="store_true", help="replace a non-empty --out folder as a whole (default: refuse)"
     )
+    simulate.add_argument("--gains", type=Path, metavar="FILE", help=_GAINS_HELP + " (its controller runs)")
     simulate.set_defaults(handler=_simulate)
 
     compare = commands.add_parser(
@@ -111,6 +113,7 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument(
         "--overwrite", action="store_true", help="replace a non-empty --out folder as a whole (default: refuse)"
     )
+    compare.add_argument("--gains", type=Path, metavar="FILE", help=_GAINS_HELP + " (for its controller only)")
     compare.set_defaults(handler=_compare)
 
     replay = commands.add_parser(
@@ -168,8 +171,36 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--overwrite", action="store_true", help="replace a folder that holds another sweep")
     sweep.add_argument("--keep-runs", action="store_true", help="also keep each job's run in DIR/runs/<job_id>/")
     sweep.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    sweep.add_argument(
+        "--gains", type=Path, metavar="FILE", action="append", help=_GAINS_HELP + " (repeatable, one per controller)"
+    )
     sweep.set_defaults(handler=_sweep)
+
+    benchmark = commands.add_parser(
+        "benchmark",
+        help="tune every controller with the same budget on training moves, score on held-out ones vs the optimum",
+        description="Draw random moves and plants, tune each controller with optuna (the same trials for all) on"
+        " the training tasks, score defaults and tuned gains on the held-out tasks against the optimum, and write"
+        " DIR/report.md, DIR/results.json and DIR/tuned/<robot>/<controller>.toml (see docs/benchmark.md);"
+        " rerunning the same command in the same folder resumes.",
+    )
+    benchmark.add_argument("spec_file", type=Path, metavar="SPEC.toml", help="the benchmark file")
+    benchmark.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: runs/benchmark-<name>)")
+    benchmark.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the CPU count)")
+    benchmark.add_argument(
+        "--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://HOST:PORT), or 'local' for a LocalCluster"
+    )
+    benchmark.add_argument("--overwrite", action="store_true", help="replace a folder that holds another benchmark")
+    benchmark.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    benchmark.set_defaults(handler=_benchmark)
     return parser
+
+
+#: The help of ``--gains``, shared by simulate, compare and sweep.
+_GAINS_HELP = (
+    "a tuned gain file of `elbowsat benchmark` (DIR/tuned/<robot>/<controller>.toml); refused for another robot"
+    " or controller"
+)
 
 
 def _robots(args: argparse.Namespace) -> int:
@@ -228,6 +259,12 @@ def _sweep(args: argparse.Namespace) -> int:
     from elbowsat.sweep.command import sweep_command
 
     return sweep_command(args)
+
+
+def _benchmark(args: argparse.Namespace) -> int:
+    from elbowsat.benchmark.command import benchmark_command
+
+    return benchmark_command(args)
 
 
 if __name__ == "__main__":  # pragma: no cover

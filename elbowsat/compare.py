@@ -13,7 +13,7 @@ import os
 import queue as queue_module
 import signal
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -185,6 +185,7 @@ def compare(
     progress: Callable[[str, int, int], None] | None = None,
     stop: Callable[[], bool] | None = None,
     label: str | None = None,
+    gains: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> ComparisonResult:
     """Run ``controllers`` on ``scenario`` in parallel and write the comparison into ``out``.
 
@@ -199,6 +200,7 @@ def compare(
         stop: Asked a few times a second; once true, every run ends at its next check and is
             saved with status ``interrupted``.
         label: The scenario's name, written to ``comparison.json`` as ``scenario_name``.
+        gains: Controller → ``[controller]`` keys for that controller only (``--gains FILE``).
 
     Returns:
         The :class:`ComparisonResult`.
@@ -226,7 +228,7 @@ def compare(
         ) as pool:
             for name in names:
                 data = scenario.to_dict()
-                data["controller_options"] = _shared_options(scenario, name)
+                data["controller_options"] = {**_shared_options(scenario, name), **(gains or {}).get(name, {})}
                 jobs[name] = pool.submit(_run_one, data, name, str(directory), queue)
             pending = set(names)
             while pending:

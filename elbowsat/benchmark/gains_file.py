@@ -19,21 +19,24 @@ from __future__ import annotations
 import math
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from elbowsat._validation import format_choices
 from elbowsat.exceptions import GainsFileError
 from elbowsat.io import atomic_write
+
+if TYPE_CHECKING:
+    from elbowsat.sim import Scenario
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["GainsFile", "load_gains", "same_robot", "save_gains"]
+__all__ = ["GainsFile", "load_gains", "same_robot", "save_gains", "with_gains"]
 
 
 def same_robot(a: str, b: str) -> bool:
@@ -98,6 +101,19 @@ class GainsFile:
                 f" pass --controller {self.controller} or another file"
             )
 
+    def check_among(self, robot: str, controllers: Sequence[str]) -> None:
+        """Refuse the file for another robot, or when its controller is not one of ``controllers``.
+
+        Raises:
+            GainsFileError: Naming the robots, or listing the controllers that run.
+        """
+        self.check(robot)
+        if self.controller not in controllers:
+            raise GainsFileError(
+                f"the gains file was tuned for controller {self.controller!r}, which does not run here: the"
+                f" controllers are {format_choices(list(controllers))}; add {self.controller!r} or pass another file"
+            )
+
     def to_toml(self) -> str:
         """The file's text."""
         lines = [f"# {line}" for line in self.note.splitlines()] if self.note else []
@@ -143,3 +159,17 @@ def load_gains(path: str | os.PathLike[str]) -> GainsFile:
     if not isinstance(robot, str) or not isinstance(controller, str) or not isinstance(table, Mapping):
         raise GainsFileError(f'{file} needs robot = "...", controller = "..." and a [gains] table')
     return GainsFile(robot, controller, dict(table))
+
+
+def with_gains(scenario: Scenario, gains: GainsFile) -> Scenario:
+    """``scenario`` with the file's keys over its ``[controller]`` table; the file must fit it.
+
+    Raises:
+        GainsFileError: If the file was tuned for another robot or controller than the scenario's.
+    """
+    from elbowsat.sim import Scenario
+
+    gains.check(scenario.robot, scenario.controller)
+    data = scenario.to_dict()
+    data["controller_options"] = {**data.get("controller_options", {}), **gains.gains}
+    return Scenario.from_dict(data)

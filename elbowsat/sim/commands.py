@@ -23,7 +23,13 @@ def simulate_command(args: argparse.Namespace) -> int:
     from elbowsat.io import RunFolder, write_json
     from elbowsat.sim.loading import load_scenario
 
-    scenario = load_scenario(args.scenario, robot=args.robot, controller=args.controller)
+    gains = _gains_file(args)
+    controller = args.controller if args.controller is not None or gains is None else gains.controller
+    scenario = load_scenario(args.scenario, robot=args.robot, controller=controller)
+    if gains is not None:
+        from elbowsat.benchmark.gains_file import with_gains
+
+        scenario = with_gains(scenario, gains)
     setup = scenario.build()  # a bad scenario fails here, before any folder is made
     out = args.out if args.out is not None else fresh_folder(scenario.robot, scenario.controller)
     with RunFolder(out, overwrite=args.overwrite) as folder, StopOnSignal() as stop:  # checked before the run
@@ -72,6 +78,15 @@ def simulate_command(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     return EXIT_OK
+
+
+def _gains_file(args: argparse.Namespace) -> Any:
+    """The ``--gains`` file, read (None without the option)."""
+    if getattr(args, "gains", None) is None:
+        return None
+    from elbowsat.benchmark.gains_file import load_gains
+
+    return load_gains(args.gains)
 
 
 #: Figures of longer runs are drawn from every m-th sample, m chosen to keep at most this many.
@@ -139,6 +154,9 @@ def compare_command(args: argparse.Namespace) -> int:
         for name, reason in default_controllers()[1].items():
             print(f"elbowsat: warning: {name} left out: {reason}", file=sys.stderr)
     scenario = load_comparison_scenario(args.scenario, robot=args.robot)
+    gains = _gains_file(args)
+    if gains is not None:
+        gains.check_among(scenario.robot, names)
     scenario_name = scenario_label(args.scenario, args.robot)
     out = args.out if args.out is not None else fresh_folder(scenario.robot, "compare")
     figures: list[Path] = []
@@ -152,7 +170,14 @@ def compare_command(args: argparse.Namespace) -> int:
                 bar.update(tasks[name], completed=1.0 if step < 0 else step / max(total, 1))
 
             result = compare(
-                scenario, names, folder.path, workers=args.workers, progress=progress, stop=stop, label=scenario_name
+                scenario,
+                names,
+                folder.path,
+                workers=args.workers,
+                progress=progress,
+                stop=stop,
+                label=scenario_name,
+                gains=None if gains is None else {gains.controller: gains.gains},
             )
         interrupted = stop() or any(row.get("interrupted") for row in result.rows)
         runs = result.results()

@@ -13,6 +13,19 @@ from elbowsat.exceptions import ElbowsatError
 __all__ = ["sweep_command"]
 
 
+def _with_gains(spec: Any, path: Path) -> Any:
+    """The sweep with a ``--gains`` file's keys for its controller (refused for another robot or controller)."""
+    import dataclasses
+
+    from elbowsat.benchmark.gains_file import load_gains
+    from elbowsat.sim import Scenario
+
+    gains = load_gains(path)
+    gains.check_among(Scenario.from_dict(spec.base, controller=spec.controllers[0]).robot, spec.controllers)
+    merged = {**spec.gains, gains.controller: {**spec.gains.get(gains.controller, {}), **gains.gains}}
+    return dataclasses.replace(spec, gains=merged)
+
+
 def sweep_command(args: argparse.Namespace) -> int:
     """``elbowsat sweep``: run the sweep file with a progress bar, print the summary; the exit status.
 
@@ -31,6 +44,8 @@ def sweep_command(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ElbowsatError(f"--workers must be at least 1, got {args.workers}")
     spec = load_sweep(args.sweep_file)
+    for path in getattr(args, "gains", None) or ():
+        spec = _with_gains(spec, path)
     out = args.out if args.out is not None else Path("runs") / f"sweep-{args.sweep_file.stem}"
     console = _console()
 

@@ -1,0 +1,334 @@
+"""Run a benchmark into a folder: draw the tasks, tune, score, report; every step resumes.
+
+The folder holds ``benchmark.json`` (the spec as run, its fingerprint and the versions),
+``tasks.json`` (every task drawn), ``studies/`` (optuna's journals), ``tuning/<robot>/trial-NNN/``
+(each trial's sweep of the training tasks), ``tuned/<robot>/<controller>.toml`` (the best gains),
+``score/<robot>/defaults/`` and ``score/<robot>/tuned/`` (the test tasks' sweeps; the reference's
+rows there are the per-task cache of the optimum), ``results.json``, ``report.md`` and
+``figures/``. Every job runs through :func:`elbowsat.sweep.run_sweep` on one backend (the process
+pool or Dask), so rerunning the same command computes only what is missing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import shutil
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pinocchio as pin
+
+from elbowsat._version import versions
+from elbowsat.benchmark.gains_file import GainsFile, save_gains
+from elbowsat.benchmark.report import FIGURES_DIR, REPORT_FILE, write_report
+from elbowsat.benchmark.scoring import score_tasks, summarize_scores
+from elbowsat.benchmark.spec import BenchmarkSpec, load_benchmark
+from elbowsat.benchmark.tasks import Task, base_scenario, draw_tasks, robot_key
+from elbowsat.benchmark.tuning import Searched, tune
+from elbowsat.controllers import CONTROLLERS
+from elbowsat.controllers.tunable import default_value
+from elbowsat.exceptions import BenchmarkError, ElbowsatError
+from elbowsat.io import write_json
+from elbowsat.sweep import Backend, SweepSpec, load_sweep, load_table, make_backend, run_sweep
+
+__all__ = ["SPEC_FILE", "BenchmarkResult", "run_benchmark"]
+
+SPEC_FILE = "benchmark.json"
+TASKS_FILE = "tasks.json"
+RESULTS_FILE = "results.json"
+#: Everything a benchmark writes in its folder (``--overwrite`` removes these, and only these).
+_OWN = (SPEC_FILE, TASKS_FILE, RESULTS_FILE, REPORT_FILE, FIGURES_DIR, "studies", "tuning", "tuned", "score")
+
+
+@dataclass(frozen=True)
+class BenchmarkResult:
+    """The outcome of :func:`run_benchmark`.
+
+    Attributes:
+        directory: The benchmark's folder.
+        results: The content of ``results.json``.
+        report: ``report.md``.
+        computed: Jobs run by this call.
+        reused: Jobs found done in the folder.
+    """
+
+    directory: Path
+    results: dict[str, Any]
+    report: Path
+    computed: int
+    reused: int
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """One robot's part: its base scenario, tasks, sweeps and searches."""
+
+    robot: str
+    key: str
+    dt: float
+    rnea_s: float
+    tasks: dict[str, list[Task]]
+    train: SweepSpec
+    test: SweepSpec
+    searched: list[Searched] = field(default_factory=list)
+
+
+@dataclass
+class _Progress:
+    """Jobs done across every sweep of the benchmark, and how many of them this call ran."""
+
+    total: int
+    callback: Callable[[int, int], None] | None
+    finished: int = 0
+    computed: int = 0
+    reused: int = 0
+
+    def sweep(self) -> Callable[[int, int], None]:
+        """The ``progress`` of one :func:`~elbowsat.sweep.run_sweep`: its first call gives the rows reused."""
+        start = self.finished
+        last: list[int] = []
+
+        def call(done: int, total: int) -> None:
+            if not last:
+                self.reused += done
+            else:
+                self.computed += done - last[0]
+            last[:] = [done]
+            self.finished = start + done
+            if self.callback is not None:
+                self.callback(self.finished, self.total)
+
+        return call
+
+
+def _rnea_seconds(model: pin.Model, calls: int = 2000) -> float:
+    """One ``rnea`` call on ``model`` in s (the fastest of three batches)."""
+    data = model.createData()
+    q, v = pin.neutral(model), pin.utils.zero(model.nv)
+    best = float("inf")
+    for _ in range(3):
+        tic = time.perf_counter()
+        for _ in range(calls):
+            pin.rnea(model, data, q, v, v)
+        best = min(best, (time.perf_counter() - tic) / calls)
+    return best
+
+
+def _sweep(base: dict[str, Any], controllers: list[str], tasks: list[Task], spec: BenchmarkSpec) -> SweepSpec:
+    data: dict[str, Any] = {
+        "base": base,
+        "controllers": controllers,
+        "seeds": [spec.seed],
+        "cases": {task.name: task.overrides for task in tasks},
+    }
+    if spec.timeout is not None:
+        data["timeout"] = spec.timeout
+    try:
+        return load_sweep(data)
+    except ElbowsatError as exc:
+        raise BenchmarkError(f"the tasks are not valid scenarios: {exc}") from exc
+
+
+def _scored(spec: BenchmarkSpec) -> tuple[list[str], list[str]]:
+    """The controllers of the defaults sweep (the spec's and the references), and the notes."""
+    names, notes = list(spec.controllers), []
+    if spec.reference == "optimal":
+        reason = CONTROLLERS["optimal"].missing_extra()
+        if reason is None:
+            names.append("optimal")
+        else:
+            notes.append(f"the optimum cannot be solved here ({reason}): every task is scored against the oracle")
+    else:
+        notes.append("the spec asks for the oracle as the reference: the ratios are to the oracle, not the optimum")
+    names.append("oracle")
+    return list(dict.fromkeys(names)), notes
+
+
+def _plan(spec: BenchmarkSpec, robot: str, scored: list[str]) -> _Plan:
+    from elbowsat.sim import Scenario
+
+    base = base_scenario(spec, robot)
+    try:
+        setup = Scenario.from_dict(base, controller="pd-gravity").build()
+    except ElbowsatError as exc:
+        raise BenchmarkError(f"robot {robot!r}: {exc}") from exc
+    model = setup.robot.model
+    tasks = {split: draw_tasks(spec, robot, split, base, model) for split in ("train", "test")}
+    searched = []
+    for name in spec.tuned:
+        tunables = spec.tunables(name)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the defaults' own warnings are the runs' to give
+                settings = Scenario.from_dict(base, controller=name).build().controller.describe()
+            defaults = {t.name: default_value(settings, t.name) for t in tunables if t.relative}
+        except ElbowsatError as exc:
+            raise BenchmarkError(f"{name} on {robot}: {exc}") from exc
+        start = {t.name: value for t in tunables if (value := t.start(settings)) is not None}
+        searched.append(Searched(name, tunables, defaults, start))
+    first = spec.tuned[:1] or spec.controllers[:1]
+    return _Plan(
+        robot,
+        robot_key(robot),
+        float(base["dt"]),
+        _rnea_seconds(model),
+        tasks,
+        _sweep(base, list(first), tasks["train"], spec),
+        _sweep(base, scored, tasks["test"], spec),
+        searched,
+    )
+
+
+def _check_directory(directory: Path, spec: BenchmarkSpec, overwrite: bool) -> bool:
+    """Whether ``directory`` must be cleared first; refuses another benchmark's folder without ``overwrite``."""
+    if not directory.exists():
+        return False
+    if not directory.is_dir():
+        raise BenchmarkError(f"--out {directory} is a file: choose a folder")
+    if not any(directory.iterdir()):
+        return False
+    try:
+        previous = json.loads((directory / SPEC_FILE).read_text(encoding="utf-8")).get("fingerprint")
+    except (OSError, ValueError):
+        previous = None
+    if previous == spec.fingerprint():
+        return False
+    if overwrite:
+        return True
+    what = f"another benchmark (fingerprint {previous})" if previous else "files that are not a benchmark"
+    raise BenchmarkError(f"{directory} holds {what}: pass --overwrite to replace it, or choose another --out")
+
+
+def _clear(directory: Path) -> None:
+    for name in _OWN:
+        path = directory / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        elif path.exists():
+            path.unlink()
+
+
+def run_benchmark(
+    spec: BenchmarkSpec | str | os.PathLike[str] | dict[str, Any],
+    out: str | os.PathLike[str],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    overwrite: bool = False,
+    figures: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+    backend: Backend | None = None,
+) -> BenchmarkResult:
+    """Run every step of ``spec`` not yet in ``out``, then write ``results.json`` and ``report.md``.
+
+    Args:
+        spec: A :class:`BenchmarkSpec`, or what :func:`load_benchmark` reads.
+        out: The benchmark's folder; a folder of the same benchmark is resumed.
+        workers: Worker processes of the local pool or of ``scheduler="local"``.
+        scheduler: None for the local process pool, ``"local"`` or a Dask scheduler's address.
+        overwrite: Replace a folder that holds another benchmark (only its own files go).
+        figures: Draw the report's figures.
+        progress: Called as ``progress(done, total)`` over every job of the benchmark.
+        backend: A backend to run on, left open (``workers`` and ``scheduler`` are then ignored).
+
+    Raises:
+        BenchmarkError: On a bad spec, a task that cannot be drawn, or another benchmark's folder,
+            before anything is written.
+        KeyboardInterrupt: Propagated after the rows done are saved; rerunning resumes.
+    """
+    spec = spec if isinstance(spec, BenchmarkSpec) else load_benchmark(spec)
+    directory = Path(out)
+    clear = _check_directory(directory, spec, overwrite)
+    scored, notes = _scored(spec)
+    plans = [_plan(spec, robot, scored) for robot in spec.robots]  # a task that cannot be drawn fails here
+    tuned = list(spec.tuned)
+    per_robot = spec.trials * spec.train * len(tuned) + spec.test * (len(scored) + len(tuned))
+    counter = _Progress(per_robot * len(plans), progress)
+    owned = backend is None
+    if backend is None:
+        backend = make_backend(scheduler, workers)
+    with backend if owned else contextlib.nullcontext(backend):
+        if clear:
+            _clear(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        write_json(directory / SPEC_FILE, {**spec.to_dict(), "fingerprint": spec.fingerprint(), "versions": versions()})
+        write_json(
+            directory / TASKS_FILE,
+            {plan.robot: [t.to_dict() for split in plan.tasks.values() for t in split] for plan in plans},
+        )
+        robots: dict[str, Any] = {}
+        for plan in plans:
+            robots[plan.robot] = _run_robot(spec, plan, scored, directory, backend, counter)
+    results = {
+        "spec": spec.to_dict(),
+        "fingerprint": spec.fingerprint(),
+        "versions": versions(),
+        "tuned": tuned,
+        "scored_controllers": scored,
+        "references": [name for name in scored if CONTROLLERS[name].is_reference],
+        "needs_future": [name for name in scored if CONTROLLERS[name].needs_future],
+        "notes": notes,
+        "robots": robots,
+    }
+    write_json(directory / RESULTS_FILE, results)
+    report = write_report(results, directory, figures=figures)
+    return BenchmarkResult(directory, results, report, counter.computed, counter.reused)
+
+
+def _run_robot(
+    spec: BenchmarkSpec, plan: _Plan, scored: list[str], directory: Path, backend: Backend, counter: _Progress
+) -> dict[str, Any]:
+    """Tune, save the tuned gains, score both variants; the robot's entry of ``results.json``."""
+    best: dict[str, Any] = {}
+    if plan.searched:
+        best = tune(
+            plan.robot,
+            plan.searched,
+            plan.train,
+            directory,
+            budget=spec.trials,
+            seed=spec.seed,
+            backend=backend,
+            progress=counter.sweep,
+        )
+        for name, entry in best.items():
+            note = (
+                f"tuned by elbowsat benchmark (fingerprint {spec.fingerprint()}): best of {spec.trials} trials"
+                f" (trial {entry['number']}), training objective {entry['value']:.4g} rad"
+            )
+            save_gains(
+                directory / "tuned" / plan.key / f"{name}.toml", GainsFile(plan.robot, name, entry["gains"], note)
+            )
+    rows: dict[str, list[dict[str, Any]]] = {}
+    folders = {
+        "defaults": directory / "score" / plan.key / "defaults",
+        "tuned": directory / "score" / plan.key / "tuned",
+    }
+    run_sweep(plan.test, folders["defaults"], backend=backend, figures=False, progress=counter.sweep())
+    rows["defaults"] = load_table(folders["defaults"])
+    if best:
+        gains = {name: entry["gains"] for name, entry in best.items()}
+        tuned_spec = dataclasses.replace(plan.test, controllers=tuple(gains), gains=gains)
+        run_sweep(tuned_spec, folders["tuned"], backend=backend, figures=False, progress=counter.sweep())
+        rows["tuned"] = load_table(folders["tuned"])
+    scores = score_tasks(plan.tasks["test"], rows, spec.reference, plan.dt)
+    summary = summarize_scores(scores, scored, list(best), rnea_s=plan.rnea_s, seed=spec.seed)
+    return {
+        "key": plan.key,
+        "rnea_s": plan.rnea_s,
+        "tasks": {split: len(tasks) for split, tasks in plan.tasks.items()},
+        "regimes": {
+            split: {r: sum(t.regime == r for t in tasks) for r in ("binding", "free")}
+            for split, tasks in plan.tasks.items()
+        },
+        "tuning": best,
+        "summary": summary,
+        "scores": [dataclasses.asdict(s) for s in scores],
+    }
