@@ -1,0 +1,240 @@
+"""``elbowsat benchmark`` end to end: a tiny spec on 2 real workers with real optuna, interrupted and resumed.
+
+The tiny spec uses the oracle as its reference, so that it needs no Crocoddyl; the optimum's cache
+and its fallback are tested in tests/test_benchmark_scoring.py.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from elbowsat.benchmark import load_benchmark, load_gains, run_benchmark
+from elbowsat.benchmark.objective import NOT_SETTLED_FACTOR
+from elbowsat.benchmark.run import RESULTS_FILE
+from elbowsat.benchmark.tasks import base_scenario, draw_tasks
+from elbowsat.cli import main
+from elbowsat.sim import Scenario
+from elbowsat.sweep import load_sweep
+
+TINY = """
+seed = 7
+robots = ["planar_elbow"]
+controllers = ["proposed", "pd-gravity"]
+reference = "oracle"
+trials = 3
+train = 2
+test = 2
+settle_time = 0.2
+
+[moves]
+max_step = 0.5
+td = { uniform = [0.2, 0.3] }
+
+[plants]
+"plant.payload" = { uniform = [0.0, 0.3] }
+"""
+#: Jobs of the tiny spec: 3 trials × 2 tasks × 2 tuned, then 2 tasks × (2 + oracle) defaults and × 2 tuned.
+TINY_JOBS = 3 * 2 * 2 + 2 * 3 + 2 * 2
+
+
+def _rows(folder: Path) -> int:
+    return sum(len(list(csv.DictReader(path.open()))) for path in folder.rglob("results.csv"))
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """The tiny benchmark, interrupted after 5 jobs of this call, then resumed to the end."""
+    root = tmp_path_factory.mktemp("benchmark")
+    spec = root / "tiny.toml"
+    spec.write_text(TINY)
+    out = root / "out"
+    seen: list[int] = []
+
+    def interrupt(done: int, total: int) -> None:
+        seen.append(done)
+        if len(seen) > 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_benchmark(spec, out, workers=2, figures=False, progress=interrupt)
+    done_before = _rows(out)
+    result = run_benchmark(spec, out, workers=2)
+    return {"spec": spec, "out": out, "done_before": done_before, "result": result}
+
+
+def test_an_interrupted_benchmark_resumes_and_reruns_nothing_done(tiny: dict[str, Any]) -> None:
+    result = tiny["result"]
+    assert 0 < tiny["done_before"] < TINY_JOBS
+    assert result.reused == tiny["done_before"]
+    assert result.computed == TINY_JOBS - tiny["done_before"]
+    assert _rows(tiny["out"]) == TINY_JOBS  # no job ran twice
+    # a third call finds everything done, through the CLI
+    assert main(["benchmark", str(tiny["spec"]), "--out", str(tiny["out"]), "--workers", "2", "--no-figures"]) == 0
+
+
+def test_the_benchmark_writes_its_report_tuned_gains_and_figures(tiny: dict[str, Any]) -> None:
+    out: Path = tiny["out"]
+    results = json.loads((out / RESULTS_FILE).read_text())
+    assert results["tuned"] == ["proposed", "pd-gravity"]
+    assert results["references"] == ["oracle"]
+    entry = results["robots"]["planar_elbow"]
+    assert entry["tasks"] == {"train": 2, "test": 2}
+    summary = entry["summary"]["all"]
+    assert summary["references"] == {"optimal": 0, "oracle": 2}
+    for name in ("proposed", "pd-gravity"):
+        assert set(summary["controllers"][name]) == {"defaults", "tuned"}
+        stats = summary["controllers"][name]["tuned"]
+        assert stats["tasks"] == 2 and stats["geometric_mean"]["value"] > 0
+        best = entry["tuning"][name]
+        assert len(best["values"]) == 3 and best["value"] == min(best["values"])
+        gains = load_gains(out / "tuned" / "planar_elbow" / f"{name}.toml")
+        assert (gains.robot, gains.controller) == ("planar_elbow", name)
+        assert gains.gains == best["gains"]  # repr round-trips a float exactly
+    for score in entry["scores"]:  # the reference's own ratio: 1, or the not-settled factor
+        settled = score["runs"]["defaults/oracle"]["status"] == "settled"
+        assert score["ratios"]["defaults/oracle"] == pytest.approx(1.0 if settled else NOT_SETTLED_FACTOR)
+    report = (out / "report.md").read_text()
+    assert "geometric mean × ref [95 % CI]" in report and "Wilcoxon" in report
+    assert (out / "figures" / "planar_elbow_ecdf_all.png").stat().st_size > 0
+    assert (out / "figures" / "planar_elbow_tuned_vs_defaults.png").stat().st_size > 0
+
+
+def _toml(data: dict[str, Any]) -> str:
+    """A scenario dict (scalars, lists, one level of tables) as TOML."""
+
+    def value(x: Any) -> str:
+        if isinstance(x, str):
+            return json.dumps(x)
+        if isinstance(x, bool):
+            return "true" if x else "false"
+        if isinstance(x, list):
+            return "[" + ", ".join(value(v) for v in x) + "]"
+        return repr(x)
+
+    top = [f"{k} = {value(v)}" for k, v in data.items() if not isinstance(v, dict) and v is not None]
+    tables = [
+        f"[{k}]\n" + "\n".join(f"{sk} = {value(sv)}" for sk, sv in v.items() if sv is not None)
+        for k, v in data.items()
+        if isinstance(v, dict) and v
+    ]
+    return "\n".join(top) + "\n\n" + "\n\n".join(tables) + "\n"
+
+
+def test_tuned_gains_round_trip_into_simulate(tiny: dict[str, Any], tmp_path: Path) -> None:
+    """`elbowsat simulate TASK.toml --gains FILE` reproduces the benchmark's tuned run of that task."""
+    out: Path = tiny["out"]
+    folder = out / "score" / "planar_elbow" / "tuned"
+    sweep = json.loads((folder / "sweep.json").read_text())
+    spec = load_sweep({key: sweep[key] for key in ("base", "controllers", "seeds", "cases", "gains")})
+    job = next(j for j in spec.jobs() if j.controller == "proposed" and j.swept["case"] == "test-000")
+    scenario = {k: v for k, v in job.scenario.items() if k not in ("controller", "controller_options")}
+    task = tmp_path / "task.toml"
+    task.write_text(_toml(scenario))
+    gains = out / "tuned" / "planar_elbow" / "proposed.toml"
+    run = tmp_path / "run"
+    assert main(["simulate", str(task), "--gains", str(gains), "--out", str(run), "--no-figures"]) == 0
+    metrics = json.loads((run / "metrics.json").read_text())
+    row = next(r for r in csv.DictReader((folder / "results.csv").open()) if r["job_id"] == job.job_id)
+    assert metrics["controller"] == "proposed"
+    assert metrics["rms_tracking_error"] == pytest.approx(float(row["rms_tracking_error"]), rel=1e-12)
+
+
+def test_gains_for_another_robot_or_controller_are_refused(
+    tiny: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    gains = str(tiny["out"] / "tuned" / "planar_elbow" / "proposed.toml")
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('controllers = ["slotine-li", "oracle"]\n[base]\nduration = 0.1\n')
+    cases = [
+        (["simulate", "--robot", "ur5", "--gains", gains], "tuned for robot 'planar_elbow', not 'ur5'"),
+        (["simulate", "--controller", "slotine-li", "--gains", gains], "pass --controller proposed"),
+        (["compare", "--controllers", "slotine-li,oracle", "--gains", gains], "the controllers are 'slotine-li'"),
+        (["sweep", str(sweep), "--gains", gains], "the controllers are 'slotine-li', 'oracle'"),
+    ]
+    for argv, message in cases:
+        assert main([*argv, "--out", str(tmp_path / "never")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and message in err, err
+        assert not (tmp_path / "never").exists()
+
+
+def test_sweep_gains_apply_to_their_controller_only(tiny: dict[str, Any], tmp_path: Path) -> None:
+    from elbowsat.sweep.command import _with_gains
+
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('controllers = ["proposed", "slotine-li"]\n[base]\nduration = 0.1\n')
+    gains = load_gains(tiny["out"] / "tuned" / "planar_elbow" / "proposed.toml")
+    spec = _with_gains(load_sweep(sweep), tiny["out"] / "tuned" / "planar_elbow" / "proposed.toml")
+    options = {job.controller: job.scenario["controller_options"] for job in spec.jobs()}
+    assert {k: options["proposed"][k] for k in gains.gains} == gains.gains
+    assert "Gamma" not in options["slotine-li"] or options["slotine-li"]["Gamma"] != gains.gains["Gamma"]
+
+
+# --- the tasks ---------------------------------------------------------------------------------
+
+
+def test_tasks_are_drawn_from_the_seed_with_a_test_set_that_does_not_depend_on_the_training_set() -> None:
+    spec = load_benchmark({"seed": 3, "train": 2, "test": 3, "plants": {"plant.payload": {"uniform": [0.0, 1.0]}}})
+    bigger = load_benchmark({"seed": 3, "train": 5, "test": 3, "plants": {"plant.payload": {"uniform": [0.0, 1.0]}}})
+    base = base_scenario(spec, "planar_elbow")
+    model = Scenario.from_dict(base, controller="pd-gravity").build().robot.model
+    test = draw_tasks(spec, "planar_elbow", "test", base, model)
+    assert test == draw_tasks(spec, "planar_elbow", "test", base, model)
+    assert test == draw_tasks(bigger, "planar_elbow", "test", base, model)
+    train = draw_tasks(spec, "planar_elbow", "train", base, model)
+    assert not {json.dumps(t.overrides) for t in train} & {json.dumps(t.overrides) for t in test}
+    lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+    for task in train + test:
+        for key in ("trajectory.q0", "trajectory.qf"):
+            q = task.overrides[key]
+            assert all(lo + 0.1 <= x <= hi - 0.1 for x, lo, hi in zip(q, lower, upper, strict=True))
+        assert task.regime == ("binding" if task.demand > 1 else "free")
+
+
+def test_binding_share_is_met() -> None:
+    spec = load_benchmark(
+        {
+            "train": 4,
+            "binding_share": 0.5,
+            "moves": {"td": {"uniform": [0.15, 1.5]}},
+            "plants": {"plant.input_scaling": {"uniform": [0.5, 1.5]}},
+        }
+    )
+    base = base_scenario(spec, "planar_elbow")
+    model = Scenario.from_dict(base, controller="pd-gravity").build().robot.model
+    tasks = draw_tasks(spec, "planar_elbow", "train", base, model)
+    assert sorted(t.regime for t in tasks) == ["binding", "binding", "free", "free"]
+
+
+# --- bad input ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('controllers = ["proposed", "pid"]\n', "unknown controller 'pid': choose from"),
+        ('controllers = ["proposed"]\n[ranges.proposed]\nLamda = [1.0, 2.0]\n', "unknown gain 'Lamda'"),
+        ('controllers = ["proposed"]\n[ranges.proposed]\nLambda = [5.0, 5.0]\n', "is empty"),
+        ("trials = 0\n", "'trials' must be a positive integer"),
+        ("train = 0\n", "'train' must be a positive integer"),
+        ("test = 0\n", "'test' must be a positive integer"),
+        ("[moves]\nmargin = 4.0\n", "cannot draw a move inside the limits"),
+        ("trails = 3\n", "unknown benchmark key 'trails' (did you mean 'trials'?)"),
+        ('[plants]\n"plant.payloads" = { uniform = [0.0, 1.0] }\n', "did you mean 'plant.payload'?"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_no_folder(
+    text: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    spec = tmp_path / "bad.toml"
+    spec.write_text(text)
+    out = tmp_path / "out"
+    assert main(["benchmark", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("elbowsat: error: ") and message in err, err
+    assert not out.exists()
