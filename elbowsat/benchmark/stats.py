@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["CONFIDENCE", "GeometricMean", "PairedComparison", "compare_paired", "geometric_mean_ci", "quantiles"]
 
@@ -58,14 +58,14 @@ class PairedComparison:
     n: int
 
 
-def _check(values: Sequence[float]) -> np.ndarray:
+def _check(values: ArrayLike) -> np.ndarray:
     x = np.asarray(values, dtype=float)
     if x.ndim != 1 or not np.all(np.isfinite(x) & (x > 0)):
         raise ValueError("the ratios must be finite and positive")
     return x
 
 
-def geometric_mean_ci(values: Sequence[float], *, seed: int = 0, confidence: float = CONFIDENCE) -> GeometricMean:
+def geometric_mean_ci(values: ArrayLike, *, seed: int = 0, confidence: float = CONFIDENCE) -> GeometricMean:
     """The geometric mean of ``values`` (> 0) with its BCa bootstrap interval.
 
     Args:
@@ -98,13 +98,13 @@ def geometric_mean_ci(values: Sequence[float], *, seed: int = 0, confidence: flo
     return GeometricMean(value, float(np.exp(low)), float(np.exp(high)), int(x.size))
 
 
-def quantiles(values: Sequence[float]) -> dict[str, float]:
+def quantiles(values: ArrayLike) -> dict[str, float]:
     """The median, p90 and worst (largest) of ``values``."""
     x = _check(values)
     return {"median": float(np.median(x)), "p90": float(np.quantile(x, 0.9)), "worst": float(x.max())}
 
 
-def compare_paired(a: Sequence[float], b: Sequence[float]) -> PairedComparison:
+def compare_paired(a: ArrayLike, b: ArrayLike) -> PairedComparison:
     """How often a beats b on the same tasks (lower is better), with the paired Wilcoxon test."""
     from scipy import stats
 

@@ -32,8 +32,9 @@ from elbowsat.sweep import Backend, SweepSpec, load_table, run_sweep
 
 __all__ = ["Searched", "objective", "tune"]
 
-#: Trials drawn at random before TPE models the results (at most a third of the budget).
-STARTUP_TRIALS = 10
+#: Trials before TPE models the results: the defaults (trial 0), then random draws. A constant, not a
+#: share of the budget, so that a study's first n trials are the same whatever its budget.
+STARTUP_TRIALS = 4
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ def _distributions(searched: Searched) -> dict[str, Any]:
     return {t.name: FloatDistribution(t.low, t.high, log=t.log) for t in searched.tunables}
 
 
-def _params(study: Any, number: int, searched: Searched, seed: int, robot: str, budget: int) -> tuple[dict, bool]:
+def _params(study: Any, number: int, searched: Searched, seed: int, robot: str) -> tuple[dict, bool]:
     """Trial ``number``'s parameters, and whether it still needs its value (asked now if absent)."""
     import optuna
 
@@ -91,7 +92,7 @@ def _params(study: Any, number: int, searched: Searched, seed: int, robot: str, 
         study.enqueue_trial(searched.start)
     study.sampler = optuna.samplers.TPESampler(
         seed=_seed(seed, robot, searched.controller, number),
-        n_startup_trials=min(STARTUP_TRIALS, max(1, budget // 3)),
+        n_startup_trials=STARTUP_TRIALS,
     )
     trial = study.ask(_distributions(searched))
     if trial.number != number:  # pragma: no cover - the studies advance one trial at a time
@@ -144,7 +145,7 @@ def tune(
         params: dict[str, dict[str, float]] = {}
         pending: list[str] = []
         for s in searched:
-            params[s.controller], needed = _params(studies[s.controller], number, s, seed, robot, budget)
+            params[s.controller], needed = _params(studies[s.controller], number, s, seed, robot)
             if needed:
                 pending.append(s.controller)
         gains = {s.controller: s.gains(params[s.controller]) for s in searched}

@@ -1,0 +1,120 @@
+"""Tuning and the report's statistics against known truths: a planted optimum, a known geometric mean.
+
+The planted-optimum tests run the real tuning loop (optuna's journal storage, the seeded TPE
+sampler, the sweeps and their tables) on a backend that, instead of simulating, returns an RMS
+with a known minimum in the searched gains.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from elbowsat.benchmark.stats import compare_paired, geometric_mean_ci, quantiles
+from elbowsat.benchmark.tuning import Searched, tune
+from elbowsat.controllers import CONTROLLERS
+from elbowsat.sweep import Backend, Job, JobOutcome, load_sweep
+
+#: The planted optimum of pd-gravity's gains: Λ = 8 /s and K = 2 × the default rule's value.
+PLANTED = {"Lambda": 8.0, "K": 2.0}
+DEFAULT_K = [10.0, 3.0]
+
+
+class PlantedBackend(Backend):
+    """Answers each job with RMS = 1 mrad · exp(Σ ln²(gain / planted)), without simulating."""
+
+    description = "planted"
+
+    def __init__(self) -> None:
+        self.jobs = 0
+
+    def run(self, jobs: Iterable[Job], runs_dir: str | None) -> Iterator[JobOutcome]:
+        for job in jobs:
+            self.jobs += 1
+            options = job.scenario["controller_options"]
+            distance = math.log(options["Lambda"] / PLANTED["Lambda"]) ** 2
+            distance += math.log(options["K"][0] / DEFAULT_K[0] / PLANTED["K"]) ** 2
+            row = {
+                "job_id": job.job_id,
+                "controller": job.controller,
+                "seed": job.seed,
+                **job.swept,
+                "status": "settled",
+                "rms_tracking_error": 1e-3 * math.exp(distance),
+                "limit_violations": 0,
+            }
+            yield JobOutcome(row)
+
+
+def _searched() -> Searched:
+    tunables = CONTROLLERS["pd-gravity"].tunables
+    return Searched("pd-gravity", tunables, {"K": DEFAULT_K}, {"Lambda": 5.0, "K": 1.0})
+
+
+def _train() -> Any:
+    return load_sweep({"controllers": ["pd-gravity"], "cases": {"train-000": {"trajectory.td": 0.5}}})
+
+
+def _tune(out: Path, budget: int, backend: Backend) -> dict[str, Any]:
+    return tune("planar_elbow", [_searched()], _train(), out, budget=budget, seed=3, backend=backend)["pd-gravity"]
+
+
+def test_tuning_finds_a_planted_optimum_and_starts_from_the_defaults(tmp_path: Path) -> None:
+    backend = PlantedBackend()
+    best = _tune(tmp_path, 40, backend)
+    assert backend.jobs == 40
+    assert best["gains"]["Lambda"] == pytest.approx(PLANTED["Lambda"], rel=0.35)
+    assert best["gains"]["K"][0] / DEFAULT_K[0] == pytest.approx(PLANTED["K"], rel=0.35)
+    assert best["value"] < best["values"][0] == pytest.approx(1e-3 * math.exp(math.log(5 / 8) ** 2 + math.log(2) ** 2))
+
+
+def test_a_resumed_tuning_reruns_nothing_and_draws_what_an_uninterrupted_one_would(tmp_path: Path) -> None:
+    whole = _tune(tmp_path / "whole", 12, PlantedBackend())
+    backend = PlantedBackend()
+    _tune(tmp_path / "cut", 5, backend)
+    again = _tune(tmp_path / "cut", 5, backend)  # all done: nothing runs
+    assert backend.jobs == 5 and again["values"] == whole["values"][:5]
+    resumed = _tune(tmp_path / "cut", 12, backend)
+    assert backend.jobs == 12
+    assert resumed["values"] == whole["values"] and resumed["gains"] == whole["gains"]
+
+
+# --- statistics ---------------------------------------------------------------------------------
+
+
+def test_the_bootstrap_interval_covers_the_geometric_mean_at_about_its_level() -> None:
+    """Log-normal samples of n = 30 with geometric mean e^μ: the 95 % BCa interval covers it ~95 % of the time."""
+    rng = np.random.default_rng(11)
+    mu, sigma, n, repeats = 0.7, 0.8, 30, 200
+    covered = 0
+    for k in range(repeats):
+        sample = np.exp(rng.normal(mu, sigma, n))
+        gm = geometric_mean_ci(sample, seed=k)
+        assert gm.low is not None and gm.high is not None and gm.low < gm.value < gm.high
+        covered += gm.low <= math.exp(mu) <= gm.high
+    assert 0.88 <= covered / repeats <= 0.99
+
+
+def test_statistics_of_degenerate_samples() -> None:
+    assert geometric_mean_ci([2.0, 8.0]).value == pytest.approx(4.0)
+    assert geometric_mean_ci([2.0, 8.0]).low is None  # too few for an interval
+    assert geometric_mean_ci([3.0] * 5).high is None  # no spread
+    assert quantiles([1.0, 2.0, 3.0, 4.0]) == {"median": 2.5, "p90": pytest.approx(3.7), "worst": 4.0}
+    with pytest.raises(ValueError, match="finite and positive"):
+        geometric_mean_ci([1.0, 0.0, 2.0])
+
+
+def test_paired_comparison_counts_wins_and_tests_the_paired_logs() -> None:
+    rng = np.random.default_rng(5)
+    b = np.exp(rng.normal(0.0, 1.0, 40))
+    better = compare_paired(b * 0.5 * np.exp(rng.normal(0.0, 0.1, 40)), b)
+    assert better.win_rate == 1.0 and better.p_value is not None and better.p_value < 1e-6 and better.n == 40
+    same = compare_paired(b, b)
+    assert same.win_rate == 0.5 and same.p_value is None
+    noise = compare_paired(b * np.exp(rng.normal(0.0, 0.1, 40)), b)
+    assert noise.p_value is not None and noise.p_value > 0.01
