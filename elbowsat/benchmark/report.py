@@ -14,7 +14,7 @@ from elbowsat.benchmark.objective import NOT_SETTLED_FACTOR, PENALTY
 from elbowsat.benchmark.stats import CONFIDENCE
 from elbowsat.io import atomic_write
 
-__all__ = ["REPORT_FILE", "render_report", "save_figures", "write_report"]
+__all__ = ["REPORT_FILE", "headline", "render_report", "save_figures", "write_report"]
 
 REPORT_FILE = "report.md"
 FIGURES_DIR = "figures"
@@ -93,6 +93,37 @@ def _wins(summary: Mapping[str, Any]) -> list[str]:
     return lines
 
 
+def _best_variant(results: Mapping[str, Any], name: str) -> str:
+    return "tuned" if name in results["tuned"] else "defaults"
+
+
+def headline(results: Mapping[str, Any]) -> list[str]:
+    """One table: per robot and regime, each buildable controller's geometric mean × ref at its best variant.
+
+    A controller's best variant is ``tuned`` where it was tuned. The lowest of each row is in bold;
+    the references are left out.
+    """
+    names = [n for n in results["scored_controllers"] if n not in results["references"]]
+    if not names:
+        return []
+    lines = [
+        "| robot | tasks | " + " | ".join(f"{n} ({_best_variant(results, n)})" for n in names) + " |",
+        "|---|---|" + "---|" * len(names),
+    ]
+    for robot, entry in results["robots"].items():
+        for regime in ("binding", "free", "all"):
+            summary = entry["summary"][regime]
+            if not summary["tasks"]:
+                continue
+            cells = []
+            for name in names:
+                stats = summary["controllers"].get(name, {}).get(_best_variant(results, name))
+                cell = "–" if stats is None else _interval(stats["geometric_mean"])
+                cells.append(f"**{cell}**" if name == summary["best_buildable"] else cell)
+            lines.append(f"| {robot} | {regime}: {summary['tasks']} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def render_report(results: Mapping[str, Any], figures: Mapping[str, list[str]] | None = None) -> str:
     """The Markdown of the report."""
     spec = results["spec"]
@@ -115,6 +146,17 @@ def render_report(results: Mapping[str, Any], figures: Mapping[str, list[str]] |
     ]
     for note in results.get("notes", []):
         lines += ["", f"**Note:** {note}"]
+    table = headline(results)
+    if table:
+        lines += [
+            "",
+            "## Summary",
+            "",
+            f"Geometric mean × ref [{level} CI] of each buildable controller at its best variant; the best of each"
+            " row in bold.",
+            "",
+            *table,
+        ]
     for robot, entry in results["robots"].items():
         lines += ["", f"## {robot}"]
         for regime, summary in entry["summary"].items():
