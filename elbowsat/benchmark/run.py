@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import importlib.util
 import json
 import os
 import shutil
@@ -239,11 +240,13 @@ def run_benchmark(
         backend: A backend to run on, left open (``workers`` and ``scheduler`` are then ignored).
 
     Raises:
-        BenchmarkError: On a bad spec, a task that cannot be drawn, or another benchmark's folder,
-            before anything is written.
+        BenchmarkError: On a bad spec, a task that cannot be drawn, another benchmark's folder, or
+            optuna missing, before anything is written.
         KeyboardInterrupt: Propagated after the rows done are saved; rerunning resumes.
     """
     spec = spec if isinstance(spec, BenchmarkSpec) else load_benchmark(spec)
+    if spec.tuned and importlib.util.find_spec("optuna") is None:
+        raise BenchmarkError("tuning needs optuna, which is not installed: pip install 'elbowsat[benchmark]'")
     directory = Path(out)
     clear = _check_directory(directory, spec, overwrite)
     scored, notes = _scored(spec)
