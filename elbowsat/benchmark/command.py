@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -16,16 +17,18 @@ __all__ = ["benchmark_command"]
 def benchmark_command(args: argparse.Namespace) -> int:
     """``elbowsat benchmark``: run the benchmark, print where the report is; the exit status.
 
-    Exit status: 0 when done, 2 on bad input, 130 on SIGINT or SIGTERM (rerun the same command to
-    resume: nothing done is run again).
+    Exit status: 0 when done, 1 when a worker process died or the scheduler was lost, 2 on bad
+    input, 130 on SIGINT or SIGTERM (for 1 and 130, rerun the same command to resume: nothing done
+    is run again). The local workers' warnings are silenced: every run's status is in its row.
     """
     import signal
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from elbowsat._terminal import EXIT_OK
+    from elbowsat._terminal import EXIT_DIVERGED, EXIT_OK
     from elbowsat._terminal import console as _console
     from elbowsat.benchmark import load_benchmark, run_benchmark
+    from elbowsat.exceptions import SweepAbortedError
 
     if args.workers is not None and args.workers < 1:
         raise OptionError(f"--workers must be at least 1, got {args.workers}")
@@ -53,6 +56,10 @@ def benchmark_command(args: argparse.Namespace) -> int:
     def progress(done: int, total: int) -> None:
         bar.update(task, completed=done, total=total)
 
+    # a tuning trial's gains may be far from the defaults: each run's SamplingMarginWarning and
+    # FeasibilityWarning would be thousands of lines from the local workers; the rows keep the facts
+    quiet = os.environ.get("PYTHONWARNINGS")
+    os.environ["PYTHONWARNINGS"] = "ignore"
     try:
         with bar:
             result = run_benchmark(
@@ -70,8 +77,17 @@ def benchmark_command(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
+    except SweepAbortedError as exc:
+        print(
+            f"elbowsat: error: {exc}; what is done is kept in {out}: rerun the same command to resume", file=sys.stderr
+        )
+        return EXIT_DIVERGED
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if quiet is None:
+            os.environ.pop("PYTHONWARNINGS", None)
+        else:
+            os.environ["PYTHONWARNINGS"] = quiet
     console.print(
         f"benchmark: {result.computed + result.reused} jobs: {result.computed} computed, {result.reused} reused,"
         f" in {time.perf_counter() - tic:.1f} s"
