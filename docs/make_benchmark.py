@@ -183,7 +183,9 @@ def main(argv: list[str] | None = None) -> None:
     results = result.results
     wall = (
         f"This run computed {result.computed} of them in {minutes:.1f} min on {args.workers} worker processes"
-        f" ({result.reused} found done in the folder), with {results['versions']}."
+        f" ({result.reused} found done in the folder), with "
+        + ", ".join(f"{name} {version}" for name, version in results["versions"].items())
+        + "."
     )
     figures: dict[str, list[str]] = {}
     for robot, entry in results["robots"].items():
