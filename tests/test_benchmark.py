@@ -8,10 +8,15 @@ from __future__ import annotations
 
 import csv
 import json
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
 import pytest
+from conftest import child_env
 
 from elbowsat.benchmark import load_benchmark, load_gains, run_benchmark
 from elbowsat.benchmark.objective import NOT_SETTLED_FACTOR
@@ -228,6 +233,7 @@ def test_binding_share_is_met() -> None:
         ('[plants]\n"plant.payloads" = { uniform = [0.0, 1.0] }\n', "did you mean 'plant.payload'?"),
     ],
 )
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # a third-party import's, shown only under pytest
 def test_bad_input_is_one_line_exit_2_and_no_folder(
     text: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -238,3 +244,26 @@ def test_bad_input_is_one_line_exit_2_and_no_folder(
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("elbowsat: error: ") and message in err, err
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_the_command_stops_on_sigint_and_its_rerun_resumes(tmp_path: Path) -> None:
+    """SIGINT to a real `elbowsat benchmark` process: exit 130, then the same command computes only the rest."""
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(TINY)
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "elbowsat", "benchmark", str(spec), "--out", str(out), "--workers", "2"]
+    process = subprocess.Popen(command, env=child_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None and _rows(out) < 3:
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130, err
+    assert "rerun the same command to resume" in err and "Traceback" not in err
+    done = _rows(out)
+    assert 3 <= done < TINY_JOBS
+    rerun = subprocess.run([*command, "--no-figures"], env=child_env(), capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    assert f"{TINY_JOBS} jobs: {TINY_JOBS - done} computed, {done} reused" in " ".join(rerun.stdout.split())
+    assert _rows(out) == TINY_JOBS
