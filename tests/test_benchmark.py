@@ -267,3 +267,13 @@ def test_the_command_stops_on_sigint_and_its_rerun_resumes(tmp_path: Path) -> No
     assert rerun.returncode == 0, rerun.stderr
     assert f"{TINY_JOBS} jobs: {TINY_JOBS - done} computed, {done} reused" in " ".join(rerun.stdout.split())
     assert _rows(out) == TINY_JOBS
+
+
+def test_importing_the_benchmark_imports_neither_matplotlib_nor_optuna() -> None:
+    code = (
+        "import sys, elbowsat, elbowsat.benchmark, elbowsat.benchmark.run;"
+        "print(sorted(m for m in ('matplotlib', 'optuna') if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], env=child_env(), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"

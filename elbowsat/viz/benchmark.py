@@ -56,8 +56,8 @@ def plot_ecdf(
         x = np.sort(_ratios(scores, label, regime))
         if x.size == 0:
             continue
-        y = np.arange(1, x.size + 1) / x.size
-        ax.step(x, y, where="post", label=label, linestyle="--" if label.startswith("defaults/") else "-")
+        y = np.arange(0, x.size + 1) / x.size  # from 0 at the smallest ratio up to 1
+        ax.step(np.r_[x[0], x], y, where="post", label=label, linestyle="--" if label.startswith("defaults/") else "-")
     ax.set_xscale("log")
     ax.set_xlabel("RMS ‖p‖ / the reference's, per task")
     ax.set_ylabel("share of tasks ≤ x")
