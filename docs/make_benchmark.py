@@ -178,7 +178,14 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     spec = load_benchmark(args.spec)
     tic = time.perf_counter()
-    result = run_benchmark(spec, args.out, workers=args.workers)
+    shown: list[int] = [-1]
+
+    def progress(done: int, total: int) -> None:  # a line every 2 % for a log
+        if done * 50 // total > shown[0]:
+            shown[0] = done * 50 // total
+            print(f"{done}/{total} jobs, {(time.perf_counter() - tic) / 60:.1f} min", flush=True)
+
+    result = run_benchmark(spec, args.out, workers=args.workers, progress=progress)
     minutes = (time.perf_counter() - tic) / 60
     results = result.results
     wall = (
