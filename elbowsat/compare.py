@@ -16,7 +16,7 @@ import queue as queue_module
 import signal
 import traceback
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -232,6 +232,7 @@ def compare(
     progress: Callable[[str, int, int], None] | None = None,
     stop: Callable[[], bool] | None = None,
     label: str | None = None,
+    gains: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> ComparisonResult:
     """Run ``controllers`` on ``scenario`` in parallel and write the comparison into ``out``.
 
@@ -246,6 +247,7 @@ def compare(
         stop: Asked a few times a second; once true, every run ends at its next check and is
             saved with status ``interrupted``.
         label: The scenario's name, written to ``comparison.json`` as ``scenario_name``.
+        gains: Controller → ``[controller]`` keys for that controller only (``--gains FILE``).
 
     Returns:
         The :class:`ComparisonResult`.
@@ -276,7 +278,7 @@ def compare(
         ) as pool:
             for name in names:
                 data = scenario.to_dict()
-                data["controller_options"] = _shared_options(scenario, name)
+                data["controller_options"] = {**_shared_options(scenario, name), **(gains or {}).get(name, {})}
                 jobs[name] = pool.submit(_run_one, data, name, str(directory), queue)
             pending = set(names)
             while pending:

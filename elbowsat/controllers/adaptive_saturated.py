@@ -51,6 +51,7 @@ from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
 from elbowsat.controllers.kernels import compiling, resolve_kernel
 from elbowsat.controllers.sliding import sliding_errors
+from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import NonFiniteError
 from elbowsat.model_reference import ModelReference, ReferenceMaps
 from elbowsat.models.inertial import scaled_model
@@ -116,6 +117,15 @@ class NextState(NamedTuple):
         )
 
 
+#: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
+TUNABLES = (
+    Tunable("Lambda", 0.5, 50.0, source="1/s; default 5: the default ×1/10 to ×10 (log)"),
+    Tunable("K", 0.1, 10.0, relative=True, source="the sampling-aware default rule ×1/10 to ×10 (log)"),
+    Tunable("Gamma", 0.03, 30.0, source="default 3: ×1/100 to ×10 (log)"),
+    Tunable("k3", 1.0, 1000.0, source="1/s; default 75: the robust term's adaptation, ×1/75 to ×13 (log)"),
+)
+
+
 class AdaptiveSaturatedController(Controller):
     """Adaptive control with input saturation, unknown input scaling and disturbances.
 
@@ -145,6 +155,7 @@ class AdaptiveSaturatedController(Controller):
     _pending: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None
 
     name = "proposed"
+    tunables: tuple[Tunable, ...] = TUNABLES
     options = (*(f.name for f in fields(AdaptiveSaturatedGains)), "regressor")
     constructor_options = ("regressor",)
 

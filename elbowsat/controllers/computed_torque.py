@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import broadcast, gain_values
 from elbowsat.controllers.sampling import K_MARGIN
+from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import InvalidGainError
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.robots import Robot
@@ -32,6 +33,10 @@ __all__ = ["DEFAULT_NATURAL_FREQUENCY", "ComputedTorqueController"]
 DEFAULT_NATURAL_FREQUENCY = 10.0
 #: Largest ω_n in rad/s: K_p = ω_n² and the torques it makes stay finite numbers.
 MAX_NATURAL_FREQUENCY = 1e100
+
+
+#: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
+TUNABLES = (Tunable("omega_n", 1.0, 100.0, source="rad/s; default 10: ×1/10 to ×10 (log)"),)
 
 
 class ComputedTorqueController(Controller):
@@ -50,6 +55,7 @@ class ComputedTorqueController(Controller):
     """
 
     name = "computed-torque"
+    tunables: tuple[Tunable, ...] = TUNABLES
     options: tuple[str, ...] = ("omega_n", "nominal_scale")
 
     def __init__(
