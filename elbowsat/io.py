@@ -13,14 +13,14 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
 from elbowsat.exceptions import OutputError
 
-__all__ = ["RunFolder", "atomic_write", "output_file", "write_json"]
+__all__ = ["RunFolder", "atomic_write", "output_file", "remove_entries", "write_json"]
 
 
 def _umask() -> int:
@@ -122,6 +122,16 @@ def _refuse_the_current_folder(target: Path, given: Path) -> None:
             f"--out {given} holds the current folder (or is it): a run is renamed into place, so"
             " --out must name a folder to create (or to replace with --overwrite), e.g. --out run1"
         )
+
+
+def remove_entries(directory: Path, names: Iterable[str]) -> None:
+    """Remove the files and folders ``names`` of ``directory`` that exist (a table's own, on --overwrite)."""
+    for name in names:
+        path = directory / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        elif path.exists():
+            path.unlink()
 
 
 def remove_stale(parent: Path, name: str) -> list[Path]:

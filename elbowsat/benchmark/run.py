@@ -16,7 +16,6 @@ import dataclasses
 import importlib.util
 import json
 import os
-import shutil
 import time
 import warnings
 from collections.abc import Callable
@@ -36,7 +35,7 @@ from elbowsat.benchmark.tuning import Searched, tune
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.tunable import default_value
 from elbowsat.exceptions import BenchmarkError, ElbowsatError
-from elbowsat.io import write_json
+from elbowsat.io import remove_entries, write_json
 from elbowsat.sweep import Backend, SweepSpec, load_sweep, load_table, make_backend, run_sweep
 
 __all__ = ["SPEC_FILE", "BenchmarkResult", "run_benchmark"]
@@ -207,15 +206,6 @@ def _check_directory(directory: Path, spec: BenchmarkSpec, overwrite: bool) -> b
     raise BenchmarkError(f"{directory} holds {what}: pass --overwrite to replace it, or choose another --out")
 
 
-def _clear(directory: Path) -> None:
-    for name in _OWN:
-        path = directory / name
-        if path.is_dir():
-            shutil.rmtree(path)
-        elif path.exists():
-            path.unlink()
-
-
 def run_benchmark(
     spec: BenchmarkSpec | str | os.PathLike[str] | dict[str, Any],
     out: str | os.PathLike[str],
@@ -259,7 +249,7 @@ def run_benchmark(
         backend = make_backend(scheduler, workers)
     with backend if owned else contextlib.nullcontext(backend):
         if clear:
-            _clear(directory)
+            remove_entries(directory, _OWN)
         directory.mkdir(parents=True, exist_ok=True)
         write_json(directory / SPEC_FILE, {**spec.to_dict(), "fingerprint": spec.fingerprint(), "versions": versions()})
         write_json(

@@ -11,7 +11,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import shutil
 import time
 import warnings
 from collections.abc import Callable, Mapping
@@ -20,7 +19,7 @@ from typing import Any, NamedTuple
 
 from elbowsat._version import versions
 from elbowsat.exceptions import SweepError
-from elbowsat.io import write_json
+from elbowsat.io import remove_entries, write_json
 from elbowsat.sweep.analysis import ANALYSIS_FILE
 from elbowsat.sweep.backends import Backend, DaskBackend, make_backend
 from elbowsat.sweep.jobs import Job
@@ -120,15 +119,6 @@ def _changed_versions(spec_file: Path) -> list[str]:
     ]
 
 
-def _clear(directory: Path) -> None:
-    for name in _OWN:
-        path = directory / name
-        if path.is_dir():
-            shutil.rmtree(path)
-        elif path.exists():
-            path.unlink()
-
-
 def run_sweep(
     spec: SweepSpec | Mapping[str, Any] | str | os.PathLike[str],
     out: str | os.PathLike[str],
@@ -179,7 +169,7 @@ def run_sweep(
         backend = make_backend(scheduler, workers)  # an unreachable scheduler fails here, before any file
     with backend if owned else contextlib.nullcontext(backend):
         if clear:
-            _clear(directory)
+            remove_entries(directory, _OWN)
         directory.mkdir(parents=True, exist_ok=True)
         identity = {"jobs": len(spec), "fingerprint": spec.fingerprint(), "versions": versions()}
         write_json(directory / SPEC_FILE, {**spec.to_dict(), **identity})
