@@ -238,7 +238,7 @@ def test_plotting_uses_no_pyplot(tmp_path):
 
 
 def test_fig4_legend_covers_no_inset(section4_result):
-    """The legend stands above the plots, clear of every inset and its title (issue 22, item 9)."""
+    """The legend stands below the plots, clear of every inset, its title and the figure's (issue 22, item 9)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     figure, axes = plotting.plot_controls(section4_result)
@@ -253,4 +253,7 @@ def test_fig4_legend_covers_no_inset(section4_result):
             assert not legend.overlaps(box)
     for ax in axes:
         assert not legend.overlaps(ax.get_window_extent(renderer))
-    assert figure.bbox.x0 <= legend.x0 and legend.x1 <= figure.bbox.x1 and legend.y1 <= figure.bbox.y1
+    (title,) = [text for text in figure.texts if text.get_text() == "Controls"]  # the suptitle
+    assert not legend.overlaps(title.get_window_extent(renderer))
+    box = figure.bbox
+    assert box.x0 <= legend.x0 and legend.x1 <= box.x1 and box.y0 <= legend.y0 and legend.y1 <= box.y1

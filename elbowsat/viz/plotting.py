@@ -155,8 +155,8 @@ def plot_controls(result: SimulationResult, axes: Sequence[Axes] | None = None) 
         _inset(ax, result, inset)
         ax.set_ylabel(f"u{i + 1} [N·m]")
         ax.set_title(name, fontsize="small")
-    if axes is None:  # its own figure: the legend above the plots, where it covers no inset and no curve
-        figure.legend(*axs[0].get_legend_handles_labels(), loc="outside upper center", ncols=3, fontsize="small")
+    if axes is None:  # its own figure: the legend below the plots, where it covers no inset, curve or title
+        figure.legend(*axs[0].get_legend_handles_labels(), loc="outside lower center", ncols=3, fontsize="small")
     else:
         axs[0].legend(fontsize="small", loc="upper left")
     return figure, axs
