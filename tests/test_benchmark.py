@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,7 @@ from elbowsat.benchmark.objective import NOT_SETTLED_FACTOR
 from elbowsat.benchmark.run import RESULTS_FILE
 from elbowsat.benchmark.tasks import base_scenario, draw_tasks
 from elbowsat.cli import main
+from elbowsat.exceptions import ElbowsatWarning
 from elbowsat.sim import Scenario
 from elbowsat.sweep import load_sweep
 
@@ -80,6 +82,16 @@ def test_an_interrupted_benchmark_resumes_and_reruns_nothing_done(tiny: dict[str
     assert _rows(tiny["out"]) == TINY_JOBS  # no job ran twice
     # a third call finds everything done, through the CLI
     assert main(["benchmark", str(tiny["spec"]), "--out", str(tiny["out"]), "--workers", "2", "--no-figures"]) == 0
+
+
+def test_the_runs_warnings_are_not_repeated(tmp_path: Path) -> None:
+    """The tiny spec's runs warn (a tuned K over the sampling margin, binding paths); their rows keep the facts."""
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(TINY)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run_benchmark(spec, tmp_path / "out", workers=2, figures=False)
+    assert not [w for w in caught if issubclass(w.category, ElbowsatWarning)], [str(w.message) for w in caught]
 
 
 def test_the_benchmark_writes_its_report_tuned_gains_and_figures(tiny: dict[str, Any]) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
@@ -19,7 +18,7 @@ def benchmark_command(args: argparse.Namespace) -> int:
 
     Exit status: 0 when done, 1 when a worker process died or the scheduler was lost, 2 on bad
     input, 130 on SIGINT or SIGTERM (for 1 and 130, rerun the same command to resume: nothing done
-    is run again). The local workers' warnings are silenced: every run's status is in its row.
+    is run again). The runs' warnings are not repeated (:func:`~elbowsat.benchmark.run_benchmark`).
     """
     import signal
 
@@ -56,10 +55,6 @@ def benchmark_command(args: argparse.Namespace) -> int:
     def progress(done: int, total: int) -> None:
         bar.update(task, completed=done, total=total)
 
-    # a tuning trial's gains may be far from the defaults: each run's SamplingMarginWarning and
-    # FeasibilityWarning would be thousands of lines from the local workers; the rows keep the facts
-    quiet = os.environ.get("PYTHONWARNINGS")
-    os.environ["PYTHONWARNINGS"] = "ignore"
     try:
         with bar:
             result = run_benchmark(
@@ -84,10 +79,6 @@ def benchmark_command(args: argparse.Namespace) -> int:
         return EXIT_DIVERGED
     finally:
         signal.signal(signal.SIGTERM, previous)
-        if quiet is None:
-            os.environ.pop("PYTHONWARNINGS", None)
-        else:
-            os.environ["PYTHONWARNINGS"] = quiet
     console.print(
         f"benchmark: {result.computed + result.reused} jobs: {result.computed} computed, {result.reused} reused,"
         f" in {time.perf_counter() - tic:.1f} s"

@@ -229,6 +229,8 @@ def run_benchmark(
         progress: Called as ``progress(done, total)`` over every job of the benchmark.
         backend: A backend to run on, left open (``workers`` and ``scheduler`` are then ignored).
 
+    The runs' own warnings are not repeated (every row keeps its run's status).
+
     Raises:
         BenchmarkError: On a bad spec, a task that cannot be drawn, another benchmark's folder, or
             optuna missing, before anything is written.
@@ -257,8 +259,12 @@ def run_benchmark(
             {plan.robot: [t.to_dict() for split in plan.tasks.values() for t in split] for plan in plans},
         )
         robots: dict[str, Any] = {}
-        for plan in plans:
-            robots[plan.robot] = _run_robot(spec, plan, scored, directory, backend, counter)
+        with warnings.catch_warnings():
+            # the runs' warnings (which run_sweep repeats here, once per job) are not said: a trial far
+            # from the defaults warns on every run, and each row keeps the run's status
+            warnings.simplefilter("ignore")
+            for plan in plans:
+                robots[plan.robot] = _run_robot(spec, plan, scored, directory, backend, counter)
     results = {
         "spec": spec.to_dict(),
         "fingerprint": spec.fingerprint(),
