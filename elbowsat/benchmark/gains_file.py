@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from elbowsat._toml import read_toml_file
 from elbowsat._validation import format_choices
 from elbowsat.exceptions import GainsFileError
 from elbowsat.io import atomic_write
@@ -31,10 +31,6 @@ from elbowsat.io import atomic_write
 if TYPE_CHECKING:
     from elbowsat.sim import Scenario
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = ["GainsFile", "load_gains", "same_robot", "save_gains", "with_gains"]
 
@@ -146,12 +142,7 @@ def load_gains(path: str | os.PathLike[str]) -> GainsFile:
         GainsFileError: If the file is missing, not TOML, or lacks ``robot``, ``controller`` or ``[gains]``.
     """
     file = Path(path)
-    if not file.is_file():
-        raise GainsFileError(f"gains file not found: {file}")
-    try:
-        data = tomllib.loads(file.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise GainsFileError(f"{file} is not a TOML gains file: {' '.join(str(exc).split())}") from exc
+    data = read_toml_file(file, GainsFileError, "gains")
     unknown = [key for key in data if key not in ("robot", "controller", "gains")]
     if unknown:
         raise GainsFileError(f"{file}: unknown key {unknown[0]!r}: a gains file has robot, controller and [gains]")

@@ -39,22 +39,16 @@ import hashlib
 import json
 import math
 import os
-import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
+from elbowsat._toml import read_toml_file
 from elbowsat._validation import format_choices
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import BenchmarkError, InvalidGainError, SweepError
 from elbowsat.sweep.draws import Distribution, parse_distribution
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = ["BENCHMARK_KEYS", "REFERENCES", "BenchmarkSpec", "MoveSpec", "load_benchmark"]
 
@@ -303,13 +297,7 @@ def load_benchmark(source: str | os.PathLike[str] | Mapping[str, Any]) -> Benchm
     if isinstance(source, Mapping):
         data = dict(source)
     else:
-        path = Path(source)
-        if not path.is_file():
-            raise BenchmarkError(f"benchmark file not found: {path}")
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise BenchmarkError(f"{path} is not valid TOML: {' '.join(str(exc).split())}") from exc
+        data = read_toml_file(source, BenchmarkError, "benchmark")
     _unknown(data, BENCHMARK_KEYS, "benchmark")
     robots = data.get("robots", ["planar_elbow"])
     controllers = data.get("controllers", ["proposed"])

@@ -6,10 +6,11 @@ import importlib.resources
 import os
 from pathlib import Path
 
+from elbowsat._toml import read_toml_file
 from elbowsat._validation import format_choices
 from elbowsat.exceptions import ScenarioError
 from elbowsat.sim.scenario import Scenario, default_scenario
-from elbowsat.sim.schema import parse_toml
+from elbowsat.sim.schema import controller_table
 
 __all__ = ["COMPARISON_DEFAULTS", "load_comparison_scenario", "load_scenario", "shipped_scenarios"]
 
@@ -56,15 +57,7 @@ def load_scenario(
                 f"scenario file not found: {file} (shipped scenarios are {format_choices(list(shipped))})"
             )
         file = shipped[str(path)]
-    try:
-        text = file.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(
-            f"{file} is not a TOML text file (byte {exc.start} is not UTF-8): give a .toml scenario"
-        ) from exc
-    except OSError as exc:
-        raise ScenarioError(f"cannot read scenario {file}: {exc.strerror or exc}") from exc
-    data = parse_toml(text, str(file))
+    data = controller_table(read_toml_file(file, ScenarioError, "scenario"))
     trajectory = data.get("trajectory")
     if isinstance(trajectory, dict) and isinstance(trajectory.get("path"), str):  # relative to the scenario file
         trajectory["path"] = str((file.parent / Path(trajectory["path"]).expanduser()).resolve())

@@ -8,19 +8,14 @@
 from __future__ import annotations
 
 import difflib
-import sys
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from elbowsat._toml import parse_toml_text
 from elbowsat._validation import format_choices
 from elbowsat.exceptions import ScenarioError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = [
     "KINDS",
@@ -32,6 +27,7 @@ __all__ = [
     "TRAJECTORY",
     "TRAJECTORY_KINDS",
     "check_trajectory_keys",
+    "controller_table",
     "parse_toml",
     "scenario_keys",
 ]
@@ -137,12 +133,11 @@ def parse_toml(text: str, origin: str) -> dict[str, Any]:
     Raises:
         ScenarioError: On invalid TOML, or nesting too deep to parse, naming ``origin``.
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{origin} is not valid TOML: {exc}") from exc
-    except RecursionError as exc:
-        raise ScenarioError(f"{origin} is nested too deeply to be a scenario: flatten its arrays and tables") from exc
+    return controller_table(parse_toml_text(text, origin, ScenarioError))
+
+
+def controller_table(data: dict[str, Any]) -> dict[str, Any]:
+    """A scenario's parsed TOML with its ``[controller]`` table as ``controller_options`` (and its name)."""
     if isinstance(data.get("controller"), dict):
         data["controller_options"] = data.pop("controller")
         if "name" in data["controller_options"]:  # TOML holds the name in the table: `[controller] name = ...`

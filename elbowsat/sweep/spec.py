@@ -38,7 +38,6 @@ import itertools
 import json
 import math
 import os
-import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from elbowsat._toml import read_toml_file
 from elbowsat._validation import format_choices
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.exceptions import ScenarioError, SweepError
@@ -54,11 +54,6 @@ from elbowsat.sweep.analysis import resolve_analysis
 from elbowsat.sweep.cases import CASE_COLUMN, parse_cases
 from elbowsat.sweep.draws import Distribution, check_jobs, parse_distribution
 from elbowsat.sweep.jobs import Job
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = ["SWEEP_KEYS", "SweepSpec", "job_id", "load_sweep"]
 
@@ -235,13 +230,6 @@ class SweepSpec:
         return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{path} is not valid TOML: {exc}") from exc
-
-
 def _base(value: Any, folder: Path) -> dict[str, Any]:
     if isinstance(value, Mapping):
         return _normalized(value)
@@ -256,7 +244,7 @@ def _base(value: Any, folder: Path) -> dict[str, Any]:
                 f" ({format_choices(list(shipped))})"
             )
         path = shipped[value]
-    return _normalized(_read_toml(path))
+    return _normalized(read_toml_file(path, SweepError, "base scenario"))
 
 
 def _check_key(key: str, valid: list[str]) -> None:
@@ -323,9 +311,7 @@ def load_sweep(
         data, where = dict(source), Path(folder) if folder is not None else Path.cwd()
     else:
         path = Path(source)
-        if not path.is_file():
-            raise SweepError(f"sweep file not found: {path}")
-        data, where = _read_toml(path), Path(folder) if folder is not None else path.parent
+        data, where = read_toml_file(path, SweepError, "sweep"), Path(folder) if folder is not None else path.parent
     for key in data:
         if key not in SWEEP_KEYS:
             close = difflib.get_close_matches(key, SWEEP_KEYS, n=1)
