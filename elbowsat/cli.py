@@ -179,14 +179,8 @@ def _parser() -> argparse.ArgumentParser:
         " figures into a folder; rerunning the same command in the same folder computes only the missing jobs.",
     )
     sweep.add_argument("sweep_file", type=Path, metavar="SWEEP.toml", help="the sweep file")
-    sweep.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: runs/sweep-<file name>)")
-    sweep.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the CPU count)")
-    sweep.add_argument(
-        "--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://HOST:PORT), or 'local' for a LocalCluster"
-    )
-    sweep.add_argument("--overwrite", action="store_true", help="replace a folder that holds another sweep")
+    _add_engine_options(sweep, "sweep")
     sweep.add_argument("--keep-runs", action="store_true", help="also keep each job's run in DIR/runs/<job_id>/")
-    sweep.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sweep.add_argument(
         "--gains", type=Path, metavar="FILE", action="append", help=_GAINS_HELP + " (repeatable, one per controller)"
     )
@@ -201,15 +195,20 @@ def _parser() -> argparse.ArgumentParser:
         " rerunning the same command in the same folder resumes.",
     )
     benchmark.add_argument("spec_file", type=Path, metavar="SPEC.toml", help="the benchmark file")
-    benchmark.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: runs/benchmark-<name>)")
-    benchmark.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the CPU count)")
-    benchmark.add_argument(
-        "--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://HOST:PORT), or 'local' for a LocalCluster"
-    )
-    benchmark.add_argument("--overwrite", action="store_true", help="replace a folder that holds another benchmark")
-    benchmark.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    _add_engine_options(benchmark, "benchmark")
     benchmark.set_defaults(handler=_benchmark)
     return parser
+
+
+def _add_engine_options(parser: argparse.ArgumentParser, kind: str) -> None:
+    """The options of a command that runs on the sweep engine (``sweep``, ``benchmark``): its folder and workers."""
+    parser.add_argument("--out", type=Path, metavar="DIR", help=f"output folder (default: runs/{kind}-<file name>)")
+    parser.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the CPU count)")
+    parser.add_argument(
+        "--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://HOST:PORT), or 'local' for a LocalCluster"
+    )
+    parser.add_argument("--overwrite", action="store_true", help=f"replace a folder that holds another {kind}")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
 
 #: The help of ``--gains``, shared by simulate, compare and sweep.
