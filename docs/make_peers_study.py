@@ -27,15 +27,13 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import pinocchio as pin
-
 DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
 if str(ROOT) not in sys.path:  # run from a checkout without installing the package
     sys.path.insert(0, str(ROOT))
 
 from elbowsat.sim import Scenario, load_scenario, versions  # noqa: E402
+from elbowsat.sweep.timing import ControllerTimer  # noqa: E402
 
 BEGIN, END = "<!-- peers:begin -->", "<!-- peers:end -->"
 PAGE = DOCS / "peers-study.md"
@@ -46,32 +44,6 @@ BUILDABLE = ("proposed", "pid-antiwindup", "mpc")
 FAMILY = (*BUILDABLE, "oracle", "optimal")
 ARMS = ("planar_elbow_binding", "ur5_binding", "panda_binding")
 ARM_CONTROLLERS = (*BUILDABLE, "oracle", "mpc-oracle", "optimal")
-
-
-class _Timed:
-    """Wraps a controller's ``update`` to add up its time, and that of one ``pinocchio.rnea`` after each.
-
-    Timing both in the same instants makes their ratio robust to the machine's load, which changes
-    during a run; the plant's step is not counted.
-    """
-
-    def __init__(self, controller: Any, model: pin.Model) -> None:
-        self.seconds, self.rnea_seconds, self.calls = 0.0, 0.0, 0
-        inner = controller.update
-        data = model.createData()
-        q, zero = pin.neutral(model), np.zeros(model.nv)
-
-        def update(*args: Any) -> Any:
-            tic = time.perf_counter()
-            out = inner(*args)
-            toc = time.perf_counter()
-            pin.rnea(model, data, q, zero, zero)
-            self.rnea_seconds += time.perf_counter() - toc
-            self.seconds += toc - tic
-            self.calls += 1
-            return out
-
-        controller.update = update
 
 
 def _stack() -> str:
@@ -90,11 +62,11 @@ def _stack() -> str:
 def _job(data: dict[str, Any], name: str) -> dict[str, Any]:
     scenario = Scenario.from_dict(data, controller=name)
     setup = scenario.build()
-    timer = _Timed(setup.controller, setup.robot.model)
+    timer = ControllerTimer(setup.controller, setup.robot.model)
     result = scenario.run(setup=setup)
     row = result.metrics()
-    row["ms_per_sample"] = 1e3 * timer.seconds / max(timer.calls, 1)
-    row["rnea_ratio"] = timer.seconds / max(timer.rnea_seconds, 1e-12)
+    row["ms_per_sample"] = 1e3 * (timer.per_sample_s or 0.0)
+    row["rnea_ratio"] = timer.rnea_ratio or float("nan")
     return row
 
 
@@ -194,9 +166,10 @@ def main() -> None:
     lines += [
         "### The price: compute per sample",
         "",
-        "The controller's own `update` per 1 ms sample, averaged over the run (plant excluded), and as a",
-        "multiple of one `pinocchio.rnea` call on the same robot timed after each `update` in the same",
-        "process (the ratio is robust to the machine's load; the milliseconds are not). For the MPC:",
+        "The controller's own compute per 1 ms sample (its `update`, and the offline solve of `optimal` spread",
+        "over the run's samples; the plant excluded), and as a multiple of one `pinocchio.rnea` call on the same",
+        "robot timed after each `update` in the same process (`elbowsat.sweep.timing`: the ratio is robust to",
+        "the machine's load; the milliseconds are not). For the MPC:",
         "solves at 100 Hz, the mean and worst ms per solve, the mean solver iterations, the failed solves.",
         "",
         "| scenario | controller | ms / sample | × rnea | ms / solve (mean, max) | iterations / solve | failed |",

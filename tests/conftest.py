@@ -17,6 +17,7 @@ import pinocchio as pin
 import pytest
 
 import elbowsat
+from elbowsat.sweep.timing import TIMING_COLUMNS as SWEEP_TIMING_COLUMNS
 
 #: Table 1: θ = (θ1, θ2, θ3, θ4, θ5); θ1–θ3 in kg·m², θ4 and θ5 in kg·m (ERRATA 4).
 THETA_TABLE1 = np.array([0.42, 0.08, 0.12, 0.70, 0.20])
@@ -35,7 +36,19 @@ def child_env(**extra: str) -> dict[str, str]:
 
 
 #: The columns of a sweep's row that depend on the machine's load (and on a worker's first job, which compiles).
-TIMING_COLUMNS = ("wall_time_s", "compile_time_s")
+TIMING_COLUMNS = ("wall_time_s", "compile_time_s", *SWEEP_TIMING_COLUMNS)
+
+
+def recorded_gains(model: pin.Model) -> dict[str, Any]:
+    """The default Λ and K of the code that recorded the fixtures in tests/data: Λ = 5 s⁻¹, K_i = 60 s⁻¹ · m_i,min.
+
+    The fixtures check the simulator and the kernel, not the default rule, whose aims moved since
+    (issue 20, :mod:`elbowsat.controllers.sampling`): the replays give these gains explicitly. On
+    the recorded models the recorded rule's clip did not bind, so this is the same K to the last bit.
+    """
+    from elbowsat.controllers.sampling import gain_scales
+
+    return {"Lambda": 5.0, "K": (60.0 * gain_scales(model).m_min).tolist()}
 
 
 def without_timing(row: dict[str, Any]) -> dict[str, Any]:

@@ -27,6 +27,8 @@ def _row(controller: str, case: str, rms: float, status: str = "settled", **extr
         "limit_violations": 0,
         "wall_time_s": 1.0,
         "duration": 1.0,
+        "controller_s_per_sample": 1e-4,
+        "controller_rnea_ratio": 50.0,
         **extra,
     }
 
@@ -45,9 +47,12 @@ def test_the_optimum_is_the_reference_unless_it_failed_or_is_worse_than_the_orac
             _row("oracle", "d", 0.2, status="crashed"),
             *(_row("proposed", case, 0.04) for case in "abcd"),
         ],
-        "tuned": [_row("proposed", "a", 0.02, status="not_settled"), _row("proposed", "b", 0.1, limit_violations=3)],
+        "tuned": [
+            _row("proposed", "a", 0.02, status="not_settled", controller_rnea_ratio=40.0),
+            _row("proposed", "b", 0.1, limit_violations=3, controller_rnea_ratio=80.0),
+        ],
     }
-    scores = {s.task: s for s in score_tasks(tasks, rows, "optimal", dt=0.001)}
+    scores = {s.task: s for s in score_tasks(tasks, rows, "optimal")}
     assert (scores["a"].reference, scores["a"].fallback) == ("optimal", None)
     assert (scores["b"].reference, scores["b"].fallback) == ("oracle", "failed")
     assert (scores["c"].reference, scores["c"].fallback) == ("oracle", "worse than the oracle")
@@ -56,17 +61,16 @@ def test_the_optimum_is_the_reference_unless_it_failed_or_is_worse_than_the_orac
     assert scores["a"].ratios["tuned/proposed"] == pytest.approx(2.0 * NOT_SETTLED_FACTOR)
     assert scores["b"].ratios["tuned/proposed"] == pytest.approx(PENALTY / 0.04)  # past a bound
     assert scores["c"].ratios["defaults/proposed"] == pytest.approx(40.0)
-    assert scores["a"].runs["defaults/proposed"]["per_sample_s"] == pytest.approx(0.001)
+    assert scores["a"].runs["defaults/proposed"]["per_sample_s"] == pytest.approx(1e-4)
+    assert scores["a"].runs["tuned/proposed"]["rnea_ratio"] == pytest.approx(40.0)
 
-    summary = summarize_scores(
-        list(scores.values()), ["proposed", "optimal", "oracle"], ["proposed"], rnea_s=1e-6, seed=0
-    )
+    summary = summarize_scores(list(scores.values()), ["proposed", "optimal", "oracle"], ["proposed"], seed=0)
     binding, free = summary["binding"], summary["free"]
     assert binding["references"] == {"optimal": 1, "oracle": 1} and binding["fallbacks"] == {"failed": 1}
     assert free["unscored"] == 1 and free["fallbacks"] == {"worse than the oracle": 1}
     stats = binding["controllers"]["proposed"]["tuned"]
     assert stats["tasks"] == 2 and stats["violations"] == 1 and stats["failed"] == 1 and stats["settle_rate"] == 0.5
-    assert stats["compute_per_sample_rnea"] == pytest.approx(1000.0)
+    assert stats["compute_per_sample_rnea"] == pytest.approx(60.0)  # the median of the tasks' own ratios
     assert binding["best_buildable"] == "proposed"
     assert binding["wins"]["proposed"]["oracle"]["n"] == 2
 

@@ -236,7 +236,7 @@ def test_saturating_updates_by_hand(elbow, analytic_elbow, rng):
 
 
 def _saturating_loop(controller, steps, seed):
-    """Closed loop that saturates (Λ = 5, θ̂(0) = θ, t_d = 1 s) without diverging; returns the torques."""
+    """Closed loop that saturates (Λ = 5, K = (15, 3), θ̂(0) = θ, t_d = 1 s) without diverging; returns the torques."""
     elbow = elbowsat.load_robot("planar_elbow")
     plant = elbowsat.Plant(elbow, input_scaling=1.3, disturbance=0.01, rng=np.random.default_rng(seed))
     trajectory = elbowsat.Cubic(elbow.model, [0.0, 0.0], [1.0, 2.0], 1.0)
@@ -252,7 +252,8 @@ def _saturating_loop(controller, steps, seed):
 
 @pytest.fixture
 def saturating_controller(elbow):
-    gains = elbowsat.AdaptiveSaturatedGains(Lambda=5.0, Gamma=3.0, theta_hat0_scale=1.0)
+    # the paper's K: with the default's eight times larger K this move no longer saturates
+    gains = elbowsat.AdaptiveSaturatedGains(Lambda=5.0, K=(15.0, 3.0), Gamma=3.0, theta_hat0_scale=1.0)
     return elbowsat.AdaptiveSaturatedController(elbow, gains=gains)
 
 

@@ -215,7 +215,7 @@ def test_documented_error_messages_are_the_real_ones():
     assert str(caught.value) == _documented_error("trajectory.'tdd'")
     with pytest.warns(elbowsat.SamplingMarginWarning) as warned:
         elbowsat.Scenario.from_dict({"dt": 0.01, "duration": 1.0, "controller_options": {"K": 10.0}}).build()
-    assert str(warned[0].message) == _documented_warning("K = 10 N·m·s/rad on joint 'shoulder'")
+    assert str(warned[0].message) == _documented_warning("K = 10 N·m·s/rad on joint 'elbow'")
     with pytest.raises(elbowsat.ElbowsatError) as caught:
         elbowsat.Scenario.from_dict({"duration": 1e12}).run()
     pattern = re.escape(_documented_error("would log"))

@@ -41,13 +41,13 @@ def test_paper_gains_are_section4_and_live_in_its_scenario_file():
 
 
 def test_the_elbow_gets_the_generic_sampling_aware_defaults(elbow, analytic_elbow):
-    """On the elbow the rule gives K = 60 m_min (≈ the paper's (15, 3)), Λ = 5 and θ̂(0) = θ, like any URDF."""
+    """On the elbow the rule gives K = 500 m_min (the coupled bound does not bind), Λ = 25, θ̂(0) = θ, as on any URDF."""
     controller = elbowsat.AdaptiveSaturatedController(elbow, dt=0.001)
     t1, t2, t3 = analytic_elbow.theta[:3]
     det_min = t1 * t3 - t3**2 - t2**2
     m_min = np.array([det_min / t3, det_min / (t1 + 2 * t2)])  # from eq. (53), at cos q2 = ±1
-    np.testing.assert_allclose(controller.K, 60 * m_min, rtol=1e-2)
-    np.testing.assert_array_equal(controller.Lambda, [5.0, 5.0])
+    np.testing.assert_allclose(controller.K, 500 * m_min, rtol=1e-2)
+    np.testing.assert_array_equal(controller.Lambda, [25.0, 25.0])
     assert controller.gains.theta_hat0_scale == 1.0
     assert 0 < controller.Gamma.max() <= 3.0
     # the leakages of (27) and (28) are the paper's: Γ k2 = 0.2 × 0.03 at the rule's Γ = 3, k2 k3 = 0.03 × 5
@@ -65,14 +65,18 @@ def test_for_model_overrides(elbow):
 @pytest.mark.parametrize("dt", [0.0005, 0.001, 0.002, 0.01])
 @pytest.mark.parametrize("name", ["planar_elbow", "ur5", "panda"])
 def test_defaults_keep_the_sampling_margins(robots, name, dt, rng, random_configuration):
-    """Δt K_i / m_i ≤ 0.1 at the rule's sampled configurations, within 25 % at fresh random ones; Δt Λ ≤ 0.05."""
+    """Δt K_i / m_i ≤ 0.5 and Δt λmax(D⁻¹K) ≤ 1 at the rule's sampled configurations, within 25 % at fresh
+    random ones; Δt Λ ≤ 0.05."""
     model = robots[name].model
     controller = elbowsat.AdaptiveSaturatedController(robots[name], dt=dt)
     data = model.createData()
+    root = np.sqrt(controller.K)
     for _ in range(30):
         q = random_configuration(model, rng)
-        m = 1.0 / np.diag(np.array(pin.computeMinverse(model, data, q)))
-        assert np.all(dt * controller.K / m <= 0.125)
+        upper = np.array(pin.computeMinverse(model, data, q))
+        minv = np.triu(upper) + np.triu(upper, 1).T
+        assert np.all(dt * controller.K / (1.0 / np.diag(minv)) <= 0.625)
+        assert dt * np.linalg.eigvalsh(root[:, None] * minv * root[None, :]).max() <= 1.25  # λ(D⁻¹K), symmetrised
     assert np.all(dt * controller.Lambda <= 0.05 + 1e-12)
 
 
@@ -85,9 +89,20 @@ def test_no_sampling_aware_gain_is_a_clear_error(robots):
 def test_a_user_gain_that_breaks_the_margin_is_kept_with_a_warning(elbow):
     from elbowsat.exceptions import SamplingMarginWarning
 
-    with pytest.warns(SamplingMarginWarning, match=r"joint 'elbow' gives Δt·K/m = .* over the margin 0.1"):
+    with pytest.warns(SamplingMarginWarning, match=r"joint 'elbow' gives Δt·K/m = .* over the margin 0.5"):
         controller = elbowsat.AdaptiveSaturatedController(elbow, dt=0.01, gains=AdaptiveSaturatedGains(K=10.0))
     np.testing.assert_array_equal(controller.K, [10.0, 10.0])
+
+
+def test_a_user_gain_within_each_joints_margin_that_breaks_the_coupled_one_warns(robots):
+    """K = 500 m_min on UR5 keeps Δt K_i/m_i,min = 0.5 on every joint, but the coupled loop's Δt λmax(D⁻¹K) is 1.25."""
+    from elbowsat.controllers.sampling import gain_scales
+    from elbowsat.exceptions import SamplingMarginWarning
+
+    K = 500.0 * gain_scales(robots["ur5"].model).m_min
+    with pytest.warns(SamplingMarginWarning, match=r"Δt·λmax\(D⁻¹K\) = 1\.2\d over the coupled r-loop's margin 1"):
+        controller = elbowsat.AdaptiveSaturatedController(robots["ur5"], gains=AdaptiveSaturatedGains(K=K))
+    np.testing.assert_array_equal(controller.K, K)
 
 
 @pytest.mark.parametrize(("K", "Psi0"), [(0.2, 1.0), (0.4, 1.0), ((15.0, 0.5), 1.0), (3.0, (1.0, 6.0))])

@@ -313,7 +313,8 @@ def test_animation_plays_on_the_runs_time_base(page, run_dir):
     times = np.array([key["time"] for key in keys]) / FPS
     assert times[0] == 0.0 and times[-1] == pytest.approx(run.t[-1] - run.t[0], abs=1e-9)
     assert len(keys) <= 30 * (run.t[-1] - run.t[0]) + 2  # decimated from 1000 samples
-    assert np.diff(times).min() >= 1 / FPS - 0.0011  # never denser than fps; sparser where the motion is straight
+    # never denser than fps, sparser where the motion is straight; the last key is the run's end, wherever it falls
+    assert np.diff(times[:-1]).min() >= 1 / FPS - 0.0011 and times[-1] > times[-2]
     robot = elbowsat.load_robot("planar_elbow")
     model, data = robot.model, robot.model.createData()
     visual = robot.visual_model

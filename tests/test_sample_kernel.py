@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import recorded_gains
 
 import elbowsat
 from elbowsat.controllers import AdaptiveSaturatedGains, adaptive_saturated
@@ -39,6 +40,8 @@ RTOL_RECORDED = 1e-10
 def _controller(name: str, kernel: str) -> AdaptiveSaturatedController:
     data = load_scenario(name).to_dict()
     data["duration"] = 0.01
+    model = Scenario.from_dict(data).build().robot.model
+    data["controller_options"] = {**data.get("controller_options", {}), **recorded_gains(model)}  # the recorded code's
     setup = Scenario.from_dict(data).build()
     c = setup.controller
     assert isinstance(c, AdaptiveSaturatedController)
@@ -168,7 +171,8 @@ def test_the_reference_returns_to_rest_and_the_torque_does_not_change(monkeypatc
     data["duration"] = 2.2
     scenario = Scenario.from_dict(data)
     setup = scenario.build()
-    result = simulate(setup.controller, setup.plant, setup.trajectory, scenario.duration)
+    controller = _controller("planar_elbow_binding", "numpy")  # the replays' gains
+    result = simulate(controller, setup.plant, setup.trajectory, scenario.duration)
     inputs = {key: np.asarray(result.series[key]) for key in KEYS}
     runs = {}
     for kernel in ("numpy", "numba"):

@@ -7,8 +7,9 @@ differenced velocity, one period of delay), a continuous-joint elbow (nq ≠ nv)
 friction, a delay of two periods and ``log_every = 3``, and a run of ``literal`` that diverges. The
 fixture also records the versions and the CPU it was made with (its ``environment`` entry).
 
-Today's runs must give the same counts exactly, and the same series within :data:`RTOL` of each
-series' scale. Another numba, LLVM, NumPy or Pinocchio build rounds differently: across the
+The cases give the recorded code's default Λ and K explicitly (``conftest.recorded_gains``: the
+default rule has moved since). Today's runs must give the same counts exactly, and the same series
+within :data:`RTOL` of each series' scale. Another numba, LLVM, NumPy or Pinocchio build rounds differently: across the
 numba and numpy kernels and the library versions seen so far, the series differ by at most about
 1e-13 of their scale after 250 closed-loop samples (round-off grows through the loop, as the
 controller's adaptation integrates it). :data:`RTOL` leaves four orders of margin over that, and
@@ -34,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import CONTINUOUS_ELBOW_URDF
+from conftest import CONTINUOUS_ELBOW_URDF, recorded_gains
 
 import elbowsat
 from elbowsat.plants.sensor import Sensor
@@ -76,9 +77,12 @@ def environment() -> dict[str, str]:
     }
 
 
-def _shortened(scenario: Scenario, samples: int) -> Scenario:
+def _recorded(scenario: Scenario, samples: int | None = None) -> Scenario:
     data = scenario.to_dict()
-    data["duration"] = samples * float(data["dt"])
+    if samples is not None:
+        data["duration"] = samples * float(data["dt"])
+    model = scenario.build().robot.model
+    data["controller_options"] = {**data.get("controller_options", {}), **recorded_gains(model)}
     return Scenario.from_dict(data)
 
 
@@ -87,11 +91,11 @@ def run_case(name: str, folder: Path) -> elbowsat.SimulationResult:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # feasibility and sampling-margin warnings
         if name == "panda_binding":
-            return _shortened(load_scenario("panda_binding"), 250).run()
+            return _recorded(load_scenario("panda_binding"), 250).run()
         if name == "realistic_panda":
-            return _shortened(load_scenario(EXAMPLES / "realistic_panda.toml"), 150).run()
+            return _recorded(load_scenario(EXAMPLES / "realistic_panda.toml"), 150).run()
         if name == "elbow_literal_diverged":
-            return load_scenario("planar_elbow_binding", controller="literal").run()
+            return _recorded(load_scenario("planar_elbow_binding", controller="literal")).run()
         path = folder / "continuous_elbow.urdf"
         path.write_text(CONTINUOUS_ELBOW_URDF)
         robot = elbowsat.load_robot(str(path), torque_limit=[13.0, 4.0])
@@ -117,7 +121,9 @@ def run_case(name: str, folder: Path) -> elbowsat.SimulationResult:
         )
         q0 = pin.neutral(model)
         trajectory = elbowsat.Quintic(model, q0, pin.integrate(model, q0, np.array([1.0, 2.0])), 0.5)
-        return elbowsat.simulate(elbowsat.AdaptiveSaturatedController(robot), plant, trajectory, 0.6, log_every=3)
+        gains = elbowsat.AdaptiveSaturatedGains(**recorded_gains(model))
+        controller = elbowsat.AdaptiveSaturatedController(robot, gains=gains)
+        return elbowsat.simulate(controller, plant, trajectory, 0.6, log_every=3)
 
 
 @pytest.fixture(scope="module")

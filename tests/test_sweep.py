@@ -272,6 +272,7 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_jobs(tmp_path: Path)
         ('[grid]\n"plant.payload" = ["heavy"]\n', "must be a number"),
         ("[grid]\nseed = [1, 2]\n", "use seeds = [...]"),
         ("grid_ = 1\n", "unknown sweep key 'grid_'"),
+        ('timing = "yes"\n', "'timing' must be true or false"),
         ('base = "no_such_scenario"\n', "base scenario not found"),
     ],
 )

@@ -138,7 +138,9 @@ def render_report(results: Mapping[str, Any], figures: Mapping[str, list[str]] |
         f"Each number is a run's RMS ‖p‖ over the reference's on the same task (1 = as good as the reference)."
         f" A run that failed, diverged or went past a bound counts {PENALTY:g} rad; one that did not settle counts"
         f" {NOT_SETTLED_FACTOR:g} × its RMS. Intervals are {level} BCa bootstrap intervals of the geometric mean."
-        " Compute is the job's wall time per sample (controller and plant) over one `rnea` call.",
+        " Compute is the controller's time per sample (a reference's offline solve spread over the samples; not"
+        " the plant's step) over one `rnea` call on the robot timed right after each sample, in the same job"
+        " (the median over the tasks).",
         "",
         f"Tuned: {', '.join(results['tuned']) or 'none'}. References (not tuned):"
         f" {', '.join(results['references']) or 'none'}. Reading the future of q_d:"

@@ -16,14 +16,11 @@ import dataclasses
 import importlib.util
 import json
 import os
-import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import pinocchio as pin
 
 from elbowsat._version import versions
 from elbowsat.benchmark.gains_file import GainsFile, save_gains
@@ -72,8 +69,6 @@ class _Plan:
 
     robot: str
     key: str
-    dt: float
-    rnea_s: float
     tasks: dict[str, list[Task]]
     train: SweepSpec
     test: SweepSpec
@@ -108,25 +103,15 @@ class _Progress:
         return call
 
 
-def _rnea_seconds(model: pin.Model, calls: int = 2000) -> float:
-    """One ``rnea`` call on ``model`` in s (the fastest of three batches)."""
-    data = model.createData()
-    q, v = pin.neutral(model), pin.utils.zero(model.nv)
-    best = float("inf")
-    for _ in range(3):
-        tic = time.perf_counter()
-        for _ in range(calls):
-            pin.rnea(model, data, q, v, v)
-        best = min(best, (time.perf_counter() - tic) / calls)
-    return best
-
-
-def _sweep(base: dict[str, Any], controllers: list[str], tasks: list[Task], spec: BenchmarkSpec) -> SweepSpec:
+def _sweep(
+    base: dict[str, Any], controllers: list[str], tasks: list[Task], spec: BenchmarkSpec, *, timing: bool = False
+) -> SweepSpec:
     data: dict[str, Any] = {
         "base": base,
         "controllers": controllers,
         "seeds": [spec.seed],
         "cases": {task.name: task.overrides for task in tasks},
+        "timing": timing,  # the scored runs time their controller against rnea (elbowsat.sweep.timing)
     }
     if spec.timeout is not None:
         data["timeout"] = spec.timeout
@@ -177,11 +162,9 @@ def _plan(spec: BenchmarkSpec, robot: str, scored: list[str]) -> _Plan:
     return _Plan(
         robot,
         robot_key(robot),
-        float(base["dt"]),
-        _rnea_seconds(model),
         tasks,
         _sweep(base, list(first), tasks["train"], spec),
-        _sweep(base, scored, tasks["test"], spec),
+        _sweep(base, scored, tasks["test"], spec, timing=True),
         searched,
     )
 
@@ -317,11 +300,10 @@ def _run_robot(
         tuned_spec = dataclasses.replace(plan.test, controllers=tuple(gains), gains=gains)
         run_sweep(tuned_spec, folders["tuned"], backend=backend, figures=False, progress=counter.sweep())
         rows["tuned"] = load_table(folders["tuned"])
-    scores = score_tasks(plan.tasks["test"], rows, spec.reference, plan.dt)
-    summary = summarize_scores(scores, scored, list(best), rnea_s=plan.rnea_s, seed=spec.seed)
+    scores = score_tasks(plan.tasks["test"], rows, spec.reference)
+    summary = summarize_scores(scores, scored, list(best), seed=spec.seed)
     return {
         "key": plan.key,
-        "rnea_s": plan.rnea_s,
         "tasks": {split: len(tasks) for split, tasks in plan.tasks.items()},
         "regimes": {
             split: {r: sum(t.regime == r for t in tasks) for r in ("binding", "free")}

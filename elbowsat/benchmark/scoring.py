@@ -9,8 +9,9 @@ left out of the statistics, and counted.
 
 The statistics, per robot, regime (``all``, ``binding``, ``free``), controller and variant
 (``defaults``, ``tuned``): the geometric mean with its bootstrap interval, the median, p90 and
-worst, the settle rate, the runs past a bound, the failed runs, and the job's wall time per sample
-as a multiple of one ``rnea`` call on the robot; and, for each controller's best variant, its win
+worst, the settle rate, the runs past a bound, the failed runs, and the controller's compute per
+sample as a multiple of one ``rnea`` call on the robot, both timed in the same instants of the same
+job (:mod:`~elbowsat.sweep.timing`; the median over the tasks); and, for each controller's best variant, its win
 rate against every other's on the same tasks, with the paired Wilcoxon test.
 """
 
@@ -43,7 +44,9 @@ class TaskScore:
         reference: ``optimal`` or ``oracle``: whose RMS the ratios divide by; None if both failed.
         reference_rms: That RMS in rad, or None.
         ratios: ``"<variant>/<controller>"`` → cost / reference RMS.
-        runs: ``"<variant>/<controller>"`` → ``{"status", "violations", "usable", "per_sample_s"}``.
+        runs: ``"<variant>/<controller>"`` → ``{"status", "violations", "usable", "per_sample_s",
+            "rnea_ratio"}`` (the controller's time per sample in s, and over one ``rnea``; None
+            where the job was not timed).
         fallback: Why the oracle stands in for the optimum (``failed``: no usable run;
             ``worse than the oracle``: the solve is not an optimum), or None.
     """
@@ -80,18 +83,15 @@ def _reference(
     return ("oracle" if oracle is not None else None), oracle, why
 
 
-def _per_sample(row: Mapping[str, Any], dt: float) -> float | None:
-    wall, duration = row.get("wall_time_s"), row.get("duration")
-    if not isinstance(wall, (int, float)) or not isinstance(duration, (int, float)) or duration <= 0:
-        return None
-    return float(wall) / (float(duration) / dt)
+def _number(row: Mapping[str, Any], key: str) -> float | None:
+    value = row.get(key)
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
 
 
 def score_tasks(
     tasks: Sequence[Task],
     rows: Mapping[str, Sequence[Mapping[str, Any]]],
     reference: str,
-    dt: float,
 ) -> list[TaskScore]:
     """Each test task's ratios.
 
@@ -99,7 +99,6 @@ def score_tasks(
         tasks: The test tasks.
         rows: Variant → the rows of its sweep (``case`` is the task's name).
         reference: The spec's reference, ``optimal`` or ``oracle``.
-        dt: The control period in s (for the wall time per sample).
     """
     index: dict[tuple[str, str, str], Mapping[str, Any]] = {}
     for variant, table in rows.items():
@@ -118,7 +117,8 @@ def score_tasks(
                 "status": row.get("status"),
                 "violations": int(row.get("limit_violations") or 0),
                 "usable": usable(row),
-                "per_sample_s": _per_sample(row, dt),
+                "per_sample_s": _number(row, "controller_s_per_sample"),
+                "rnea_ratio": _number(row, "controller_rnea_ratio"),
             }
             if ref_rms is not None:
                 ratios[label] = task_cost(row) / ref_rms
@@ -126,12 +126,12 @@ def score_tasks(
     return scores
 
 
-def _group(scores: Sequence[TaskScore], label: str, rnea_s: float, seed: int) -> dict[str, Any] | None:
+def _group(scores: Sequence[TaskScore], label: str, seed: int) -> dict[str, Any] | None:
     values = [s.ratios[label] for s in scores if label in s.ratios]
     runs = [s.runs[label] for s in scores if label in s.runs and label in s.ratios]
     if not values:
         return None
-    per_sample = [r["per_sample_s"] for r in runs if r["per_sample_s"] is not None]
+    ratios = [r["rnea_ratio"] for r in runs if r.get("rnea_ratio") is not None]
     return {
         "geometric_mean": asdict(geometric_mean_ci(values, seed=seed)),
         **quantiles(values),
@@ -139,7 +139,7 @@ def _group(scores: Sequence[TaskScore], label: str, rnea_s: float, seed: int) ->
         "settle_rate": sum(r["status"] == "settled" for r in runs) / len(runs),
         "violations": sum(r["violations"] > 0 for r in runs),
         "failed": sum(not r["usable"] for r in runs),
-        "compute_per_sample_rnea": float(np.median(per_sample)) / rnea_s if per_sample and rnea_s > 0 else None,
+        "compute_per_sample_rnea": float(np.median(ratios)) if ratios else None,
     }
 
 
@@ -148,7 +148,6 @@ def summarize_scores(
     controllers: Sequence[str],
     tuned: Sequence[str],
     *,
-    rnea_s: float,
     seed: int,
 ) -> dict[str, Any]:
     """The statistics of one robot, per regime (``all`` first).
@@ -157,7 +156,6 @@ def summarize_scores(
         scores: The robot's task scores.
         controllers: The benchmark's controllers (with the references it scores).
         tuned: Those that were tuned.
-        rnea_s: One ``rnea`` call on the robot, in s.
         seed: Seed of the bootstrap.
 
     Returns:
@@ -171,7 +169,7 @@ def summarize_scores(
         table: dict[str, dict[str, Any]] = {}
         for name in controllers:
             variants = VARIANTS if name in tuned else ("defaults",)
-            stats = {v: _group(scored, f"{v}/{name}", rnea_s, seed) for v in variants}
+            stats = {v: _group(scored, f"{v}/{name}", seed) for v in variants}
             table[name] = {v: s for v, s in stats.items() if s is not None}
         best_label = {name: f"{'tuned' if name in tuned else 'defaults'}/{name}" for name in controllers}
         wins: dict[str, dict[str, Any]] = {}

@@ -50,6 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
 from elbowsat.controllers.kernels import compiling, resolve_kernel
+from elbowsat.controllers.sampling import GAMMA_TUNABLE, K_TUNABLE, LAMBDA_TUNABLE
 from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import NonFiniteError
@@ -119,9 +120,9 @@ class NextState(NamedTuple):
 
 #: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
 TUNABLES = (
-    Tunable("Lambda", 0.5, 50.0, source="1/s; default 5: the default ×1/10 to ×10 (log)"),
-    Tunable("K", 0.1, 10.0, relative=True, source="the sampling-aware default rule ×1/10 to ×10 (log)"),
-    Tunable("Gamma", 0.03, 30.0, source="default 3: ×1/100 to ×10 (log)"),
+    LAMBDA_TUNABLE,
+    K_TUNABLE,
+    GAMMA_TUNABLE,
     Tunable("k3", 1.0, 1000.0, source="1/s; default 75: the robust term's adaptation, ×1/75 to ×13 (log)"),
 )
 

@@ -69,9 +69,12 @@ class MPCOptions:
         solve_rate: Solves per second, in Hz; the control rate 1/dt must be a whole multiple of it.
         max_iterations: Iterations of the solver per solve.
         integrator: ``"euler"`` or ``"rk4"`` between knots.
-        position: Weight w_q of the tracking cost (see :class:`~elbowsat.controllers.ocp.TrackingCost`).
+        position: Weight w_q of the tracking cost (see :class:`~elbowsat.controllers.ocp.TrackingCost`),
+            default 10⁴, ten times the optimum's: tuned on the benchmark's training moves, the MPC chose
+            w_q / w_τ of 1.3·10⁷ to 1.5·10⁸ on the elbow, UR5 and Panda (docs/benchmark.md).
         velocity: Weight w_v.
-        control: Weight w_τ of the regularisation around the gravity torque.
+        control: Weight w_τ of the regularisation around the gravity torque, default 10⁻³ (the
+            optimum's is 10⁻²).
         terminal: Terminal weight w_N.
         nominal_scale: Inertial parameters of the nominal model as a fraction of the URDF's.
 
@@ -84,9 +87,9 @@ class MPCOptions:
     solve_rate: float = 100.0
     max_iterations: int = 10
     integrator: str = "euler"
-    position: float = TrackingCost.position
+    position: float = 1.0e4
     velocity: float = TrackingCost.velocity
-    control: float = TrackingCost.control
+    control: float = 1.0e-3
     terminal: float = TrackingCost.terminal
     nominal_scale: float = 0.75
 
@@ -134,8 +137,8 @@ class MPCOptions:
 #: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
 TUNABLES = (
     Tunable("horizon", 0.1, 1.0, source="s; default 0.4 (log)"),
-    Tunable("position", 10.0, 100000.0, source="default 1000: ×1/100 to ×100 (log)"),
-    Tunable("control", 0.0001, 1.0, source="default 0.01: ×1/100 to ×100 (log)"),
+    Tunable("position", 100.0, 1.0e6, source="default 1e4: ×1/100 to ×100 (log)"),
+    Tunable("control", 1.0e-5, 0.1, source="default 0.001: ×1/100 to ×100 (log)"),
 )
 
 

@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import AdaptiveSaturatedGains, broadcast
+from elbowsat.controllers.sampling import K_TUNABLE, LAMBDA_TUNABLE
 from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.models.inertial import scaled_model
@@ -28,8 +29,8 @@ __all__ = ["PDGravityController"]
 
 #: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
 TUNABLES = (
-    Tunable("Lambda", 0.5, 50.0, source="1/s; default 5: the default ×1/10 to ×10 (log)"),
-    Tunable("K", 0.1, 10.0, relative=True, source="the sampling-aware default rule ×1/10 to ×10 (log)"),
+    LAMBDA_TUNABLE,
+    K_TUNABLE,
 )
 
 

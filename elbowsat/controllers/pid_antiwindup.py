@@ -26,12 +26,16 @@ dt the control period,
 
 so that Δt·K_{d,i}/m_i ≤ c (the sampled velocity loop m v̇ = −K_d v stays well inside its
 stability limit 2 at every configuration), and T_t is Åström and Hägglund's rule of thumb. The
-defaults ω_0 = 100 rad/s, ζ = 1, c = 0.2, a = 30 give ω = 100 rad/s at 1 kHz (T_d = 20 ms,
-T_i = 0.6 s, T_t ≈ 0.11 s). The ratio a = T_i/T_d is large because m_i is the *smallest* effective
-inertia: at a configuration where joint i's inertia is ρ m_i, the loop m s³ + K_d s² + K_p s + K_i
-stays stable for ρ < 2ζa = 60 (Routh). Over the joint ranges ρ = max D_ii / m_i reaches 2.4 on the
-elbow, 11 on UR5 and 95 on Panda (joint 1, at poses the shipped moves do not visit); a = 20 left
-Panda's shipped move at 0.018 rad after 8 s with ω = 50 rad/s, a = 10 did not settle.
+defaults ω_0 = 500 rad/s, ζ = 1, c = 0.5, a = 30 give ω = 250 rad/s at 1 kHz (T_d = 8 ms,
+T_i = 0.24 s, T_t ≈ 0.044 s). They come from ``elbowsat benchmark`` (docs/benchmark.md): tuned on
+training moves, PID chose c = 0.88–0.96 and ω_0 = 510–940 rad/s on the elbow, UR5 and Panda alike
+(the earlier defaults were ω_0 = 100 rad/s and c = 0.2); c = 0.5 keeps Δt·λmax(D⁻¹K_d) ≤ 0.5 × 3.4
+< 2 over every arm of example-robot-data (:mod:`~elbowsat.controllers.sampling`).
+The ratio a = T_i/T_d is large because m_i is the *smallest* effective inertia: at a
+configuration where joint i's inertia is ρ m_i, the loop m s³ + K_d s² + K_p s + K_i stays stable
+for ρ < 2ζa = 60 (Routh). Over the joint ranges ρ = max D_ii / m_i reaches 2.4 on the elbow, 11 on
+UR5 and 95 on Panda (joint 1, at poses the shipped moves do not visit); a = 20 left Panda's shipped
+move at 0.018 rad after 8 s with ω = 50 rad/s, a = 10 did not settle.
 """
 
 from __future__ import annotations
@@ -81,9 +85,9 @@ class PIDGains:
         InvalidGainError: If a constant is not positive, c ≥ 2, or the scheme is unknown.
     """
 
-    omega0: float = 100.0
+    omega0: float = 500.0
     zeta: float = 1.0
-    sampling: float = 0.2
+    sampling: float = 0.5
     ti_ratio: float = 30.0
     tracking_time: float | None = None
     anti_windup: str = "back-calculation"
@@ -123,9 +127,9 @@ class PIDGains:
 
 #: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
 TUNABLES = (
-    Tunable("omega0", 10.0, 1000.0, source="rad/s; default 100: ×1/10 to ×10 (log)", default=PIDGains.omega0),
+    Tunable("omega0", 25.0, 2500.0, source="rad/s; default 500: ×1/20 to ×5 (log)", default=PIDGains.omega0),
     Tunable("zeta", 0.4, 2.5, log=False, source="default 1: under- to over-damped (uniform)", default=PIDGains.zeta),
-    Tunable("sampling", 0.02, 1.0, source="default 0.2, below the stability bound 2 (log)", default=PIDGains.sampling),
+    Tunable("sampling", 0.05, 1.5, source="default 0.5, below the stability bound 2 (log)", default=PIDGains.sampling),
     Tunable("ti_ratio", 3.0, 300.0, source="default 30: ×1/10 to ×10 (log)", default=PIDGains.ti_ratio),
 )
 

@@ -8,10 +8,15 @@ here):
   (1 / (D⁻¹)_ii, the other joints free), r_{k+1} = (1 − Δt K_i/m_i) r_k, stable for
   Δt K_i/m_i < 2 and monotone below 1. The rule keeps
 
-  .. math:: \Delta t\,K_i / m_{i,\min} \le 0.1
+  .. math:: \Delta t\,K_i / m_{i,\min} \le 0.5
 
-  at the lightest configuration of the joint; the coupling between joints (λmax(D⁻¹K) against
-  max_i K_i/m_i) measured 1.6–3.4 over example-robot-data, so Δt λmax(D⁻¹K) ≤ 0.34 < 1;
+  at the lightest configuration of the joint and, with the joints coupled,
+
+  .. math:: \Delta t\,\max_k \lambda_{\max}\big(D^{-1}(q_k)\,K\big) \le 1
+
+  over the sampled configurations (the coupled loop r_{k+1} = (I − Δt D⁻¹K) r_k stays monotone;
+  λmax(D⁻¹K) over max_i K_i/m_i measured 1.6–3.4 over example-robot-data, so the second bound
+  lowers K on the more coupled arms: by 0.80 on UR5, 0.94 on Panda, none on the elbow);
 * the sliding surface r = ṗ + Λp: Δt Λ_i ≤ 0.05;
 * the adaptation loop of (27) (or Slotine–Li's θ̂): with D ṙ = Y θ̃ − K r and the estimate error
   moving as θ̃̇ = −Γ Yᵀ r, the two form an oscillator of frequency
@@ -21,18 +26,26 @@ here):
 The defaults are then, per joint,
 
 .. math::
-    K_i = m_{i,\min}\,\mathrm{clip}\Big(60\,\mathrm{s^{-1}},\ \frac{0.1\,\mathrm{s^{-1}}}{m_{i,\min}/m_{i,\max}},
-          \ \frac{0.1}{\Delta t}\Big), \qquad
-    \Lambda = \min\Big(5\,\mathrm{s^{-1}}, \frac{0.05}{\Delta t}\Big), \qquad
+    K_i = s\,m_{i,\min}\,\mathrm{clip}\Big(500\,\mathrm{s^{-1}},\ \frac{0.1\,\mathrm{s^{-1}}}{m_{i,\min}/m_{i,\max}},
+          \ \frac{0.5}{\Delta t}\Big), \qquad
+    \Lambda = \min\Big(25\,\mathrm{s^{-1}}, \frac{0.05}{\Delta t}\Big), \qquad
     \Gamma = \min\Big(3, \frac{0.5^2}{\Delta t^2\,\lambda^*}\Big),
     \quad \lambda^* = \max_k \lambda_{\max}\big(D^{-1} Y Y^\top\big)
 
-over 64 Halton configurations in the joint ranges, with q̇ = ω and ω̇ in [−1, 1] (rad/s, rad/s²).
-The lower end of the clip makes K useful at the heaviest configuration: K_i / m_i,max ≥ 0.1 s⁻¹, a
-time constant of at most 10 s. Where the two ends cross (a joint whose effective inertia spans a
-ratio m_min/m_max below Δt in seconds), no sampling-aware K exists: construction fails, naming the
-joint, and the largest Δt that works is m_min/m_max seconds. On the elbow at 1 kHz this rule gives
-K = (14.8, 3.06), the paper's (15, 3); on Panda and UR5 it keeps Γ = 3.
+with s ≤ 1 the largest factor that keeps the coupled bound, over 64 Halton configurations in the
+joint ranges, with q̇ = ω and ω̇ in [−1, 1] (rad/s, rad/s²). The lower end of the clip makes K
+useful at the heaviest configuration: K_i / m_i,max ≥ 0.1 s⁻¹, a time constant of at most 10 s.
+Where the two ends cross (a joint whose effective inertia spans a ratio m_min/m_max below Δt / 5 s,
+less where the coupled bound lowers K), no sampling-aware K exists: construction fails, naming the
+joint and the largest Δt that works.
+
+The aims (500 s⁻¹ for K/m, 25 s⁻¹ for Λ) come from ``elbowsat benchmark`` (docs/benchmark.md):
+tuned on training moves with the same budget, the sliding-mode laws (this one, Slotine–Li and
+Sadegh–Horowitz) chose K at 7–8 × the earlier rule's 60 s⁻¹ (Δt K/m ≈ 0.45) and Λ of 15–45 s⁻¹ on
+the elbow, UR5 and Panda alike, and the rule above then lowered every buildable controller's ratio
+to the optimum on the held-out moves of all three. On the elbow at 1 kHz it gives K = (123, 25.5),
+8.3 × the paper's (15, 3) (which the earlier rule reproduced; :meth:`AdaptiveSaturatedGains.paper`
+keeps the paper's); on Panda and UR5 it keeps Γ = 3.
 """
 
 from __future__ import annotations
@@ -45,14 +58,19 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import InvalidGainError
 from elbowsat.models.configurations import configuration_from_unit, halton_points
 from elbowsat.models.regressor import Regressor
 
 __all__ = [
+    "COUPLED_MARGIN",
     "GAMMA_MARGIN",
+    "GAMMA_TUNABLE",
     "K_MARGIN",
+    "K_TUNABLE",
     "LAMBDA_MARGIN",
+    "LAMBDA_TUNABLE",
     "GainScales",
     "default_gains",
     "gain_scales",
@@ -61,13 +79,15 @@ __all__ = [
 ]
 
 #: Bandwidth K_i / m_i,min of the r-loop that the rule aims for [1/s].
-K_PER_INERTIA = 60.0
-#: Largest Δt K_i / m_i,min (the r-loop's margin).
-K_MARGIN = 0.1
+K_PER_INERTIA = 500.0
+#: Largest Δt K_i / m_i,min (the r-loop's margin, joint by joint).
+K_MARGIN = 0.5
+#: Largest Δt λmax(D⁻¹K) over the sampled configurations (the coupled r-loop stays monotone).
+COUPLED_MARGIN = 1.0
 #: Smallest K_i / m_i,max [1/s]: the r-loop's time constant in the heaviest pose stays under 10 s.
 USEFUL_BANDWIDTH = 0.1
 #: Λ the rule aims for [1/s], and the largest Δt Λ.
-LAMBDA = 5.0
+LAMBDA = 25.0
 LAMBDA_MARGIN = 0.05
 #: Γ the rule aims for (Γ = 3 I settles every adaptive law on unsaturated UR5 and Panda moves), and the
 #: largest Δt ω_a of the adaptation loop.
@@ -75,6 +95,23 @@ GAMMA = 3.0
 GAMMA_MARGIN = 0.5
 #: States over which the scales are taken.
 SAMPLES = 64
+#: A gain on a margin to rounding (the rule's own, given back) does not break it.
+_SLACK = 1.0 + 1e-9
+
+#: The rule's gains as ``elbowsat benchmark`` may tune them, in every controller that takes them
+#: (docs/benchmark.md). K is searched as a factor of the rule's value on the robot.
+LAMBDA_TUNABLE = Tunable(
+    "Lambda", 1.0, 100.0, source="1/s; default 25: ×1/25 to ×4, to twice the margin 0.05/Δt at 1 kHz (log)"
+)
+K_TUNABLE = Tunable(
+    "K",
+    0.05,
+    3.0,
+    relative=True,
+    source="the sampling-aware default rule ×1/20 to ×3: from below the earlier rule's 60 s⁻¹ (×0.12) to Δt·K/m"
+    " near 1.5 (log)",
+)
+GAMMA_TUNABLE = Tunable("Gamma", 0.03, 30.0, source="default 3: ×1/100 to ×10 (log)")
 
 
 class GainScales(NamedTuple):
@@ -92,6 +129,16 @@ class GainScales(NamedTuple):
     m_max: NDArray[np.float64]
     minv: NDArray[np.float64]
     Y: NDArray[np.float64]
+
+    def loop_rate(self, K: NDArray[np.float64]) -> float:
+        """Max over the configurations of λmax(D⁻¹ K), in 1/s: the fastest rate of the coupled r-loop.
+
+        Args:
+            K: Diagonal of K, shape (nv,).
+        """
+        # D⁻¹K is similar to K^½ D⁻¹ K^½ (symmetric, positive): its eigenvalues are real and positive
+        root = np.sqrt(np.asarray(K, dtype=float))
+        return float(np.linalg.eigvalsh(root[:, None] * self.minv * root[None, :]).max())
 
     def adaptation_frequency(self, Gamma: NDArray[np.float64] | float) -> float:
         r"""ω_a = max over the states of √λmax(Γ Yᵀ D⁻¹ Y), in rad/s (0 without a regressor).
@@ -166,15 +213,21 @@ def default_gains(scales: GainScales, dt: float, joint_names: Sequence[str]) -> 
     ratio = scales.m_min / scales.m_max
     low = USEFUL_BANDWIDTH / ratio  # K_i / m_i,min for K_i / m_i,max ≥ 0.1 s⁻¹
     high = K_MARGIN / dt  # K_i / m_i,min within the r-loop's margin
-    if np.any(low > high):
-        i = int(np.argmax(low / high))
-        largest_dt = ratio[i] * K_MARGIN / USEFUL_BANDWIDTH
+    per_inertia = np.clip(K_PER_INERTIA, low, high)  # K_i / m_i,min (high where the two ends cross)
+    coupled = dt * scales.loop_rate(scales.m_min * per_inertia)
+    factor = min(1.0, COUPLED_MARGIN / coupled)  # the coupled loop within its margin too
+    per_inertia = factor * per_inertia
+    if np.any(per_inertia < low * (1.0 - 1e-12)):
+        i = int(np.argmax(low / per_inertia))
+        # at the margin K/m_min = factor·K_MARGIN/Δt, and factor does not change with Δt there
+        largest_dt = factor * ratio[i] * K_MARGIN / USEFUL_BANDWIDTH
         raise InvalidGainError(
             f"no sampling-aware K exists at dt = {dt:g} s for joint {joint_names[i]!r}: its effective inertia spans"
-            f" {scales.m_min[i]:.3g} to {scales.m_max[i]:.3g} kg·m², so Δt·K/m ≤ {K_MARGIN:g} in its lightest pose"
-            f" leaves K/m < {USEFUL_BANDWIDTH:g} s⁻¹ in its heaviest; use dt ≤ {largest_dt:.3g} s"
+            f" {scales.m_min[i]:.3g} to {scales.m_max[i]:.3g} kg·m², so Δt·K/m ≤ {factor * K_MARGIN:.3g} in its"
+            f" lightest pose (the margin {K_MARGIN:g}, and the coupled loop's) leaves K/m < {USEFUL_BANDWIDTH:g} s⁻¹"
+            f" in its heaviest; use dt ≤ {largest_dt:.3g} s"
         )
-    K = scales.m_min * np.clip(K_PER_INERTIA, low, high)
+    K = scales.m_min * per_inertia
     Lambda = np.full(scales.m_min.size, min(LAMBDA, LAMBDA_MARGIN / dt))
     frequency = scales.adaptation_frequency(1.0)  # ω_a at Γ = I
     Gamma = GAMMA if frequency == 0.0 else min(GAMMA, (GAMMA_MARGIN / (dt * frequency)) ** 2)
@@ -203,13 +256,20 @@ def margin_warnings(
     out = []
     if K is not None:
         x = dt * K / scales.m_min
-        for i in np.flatnonzero(x > K_MARGIN).tolist():
+        for i in np.flatnonzero(x > K_MARGIN * _SLACK).tolist():
             m = scales.m_min[i]
             out.append(
                 f"K = {K[i]:.3g} N·m·s/rad on joint {joint_names[i]!r} gives Δt·K/m = {x[i]:.3g} over the margin"
                 f" {K_MARGIN:g} (smallest effective inertia m = {m:.3g} kg·m², dt = {dt:g} s): the sampled loop"
                 f" may be unstable; use K ≤ {K_MARGIN * m / dt:.3g} or dt ≤ {K_MARGIN * m / K[i]:.3g} s"
             )
+    rate = scales.loop_rate(K) if K is not None else 0.0
+    if dt * rate > COUPLED_MARGIN * _SLACK:  # the rule's own K sits on the margin, to rounding
+        out.append(
+            f"K gives Δt·λmax(D⁻¹K) = {dt * rate:.3g} over the coupled r-loop's margin {COUPLED_MARGIN:g}"
+            f" (dt = {dt:g} s): the sampled loop may oscillate or be unstable; scale K by"
+            f" {COUPLED_MARGIN / (dt * rate):.3g} or use dt ≤ {COUPLED_MARGIN / rate:.3g} s"
+        )
     if Lambda is not None:
         for i in np.flatnonzero(dt * Lambda > LAMBDA_MARGIN).tolist():
             largest_dt = LAMBDA_MARGIN / Lambda[i]

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
+from elbowsat.controllers.sampling import GAMMA_TUNABLE, K_TUNABLE, LAMBDA_TUNABLE
 from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.models.regressor import Regressor, make_regressor
@@ -31,9 +32,9 @@ __all__ = ["SlotineLiController"]
 
 #: The gains ``elbowsat benchmark`` may tune, with their ranges (docs/benchmark.md).
 TUNABLES = (
-    Tunable("Lambda", 0.5, 50.0, source="1/s; default 5: the default ×1/10 to ×10 (log)"),
-    Tunable("K", 0.1, 10.0, relative=True, source="the sampling-aware default rule ×1/10 to ×10 (log)"),
-    Tunable("Gamma", 0.03, 30.0, source="default 3: ×1/100 to ×10 (log)"),
+    LAMBDA_TUNABLE,
+    K_TUNABLE,
+    GAMMA_TUNABLE,
 )
 
 

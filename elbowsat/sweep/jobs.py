@@ -35,6 +35,8 @@ class Job(NamedTuple):
         analysis: The sweep's per-job analysis as ``module:function``
             (:mod:`~elbowsat.sweep.analysis`), or None.
         keep_run: Whether the run is saved when the sweep keeps runs (``keep_runs``).
+        timed: Time the controller against ``pinocchio.rnea`` and add the
+            :data:`~elbowsat.sweep.timing.TIMING_COLUMNS` to the row.
     """
 
     job_id: str
@@ -46,6 +48,7 @@ class Job(NamedTuple):
     invalid: str | None = None
     analysis: str | None = None
     keep_run: bool = True
+    timed: bool = False
 
 
 class JobOutcome(NamedTuple):
@@ -113,8 +116,8 @@ def _run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
 
     Returns:
         The row: ``job_id``, ``controller``, ``seed``, the swept keys, every key of
-        ``metrics.json``, ``status`` and ``wall_time_s`` (the job's whole wall time: build, run
-        and metrics).
+        ``metrics.json`` (and the timing columns of a ``timed`` job), ``status`` and
+        ``wall_time_s`` (the job's whole wall time: build, run and metrics).
     """
     tic = time.perf_counter()
     if job.invalid is not None:
@@ -131,6 +134,11 @@ def _run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
 
         scenario = Scenario.from_dict(job.scenario)
         setup = scenario.build()
+        timer = None
+        if job.timed:
+            from elbowsat.sweep.timing import ControllerTimer
+
+            timer = ControllerTimer(setup.controller, setup.robot.model)
         check()
         result = scenario.run(progress=check, setup=setup)
         if runs_dir is not None and job.keep_run:
@@ -158,6 +166,8 @@ def _run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
         return failed_outcome(job, "error", f"unexpected {detail}", time.perf_counter() - tic)
     row = _head(job)
     row.update({key: value for key, value in metrics.items() if key not in row})
+    if timer is not None:
+        row.update(timer.row())
     row["status"] = metrics["status"]
     row["wall_time_s"] = time.perf_counter() - tic
     return JobOutcome(row, None, line)

@@ -163,7 +163,7 @@ def run_sweep(
     directory = Path(out)
     clear = _check_directory(directory, spec, overwrite)
     swept = spec.swept_keys
-    columns = table_columns(swept)
+    columns = table_columns(swept, spec.timing)
     owned = backend is None
     if backend is None:
         backend = make_backend(scheduler, workers)  # an unreachable scheduler fails here, before any file

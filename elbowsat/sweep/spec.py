@@ -21,11 +21,13 @@ A sweep is a base scenario, the controllers, the seeds, a ``[grid]`` of dotted s
 
 ``[gains.<controller>]`` tables (optional) give one controller its own ``[controller]`` keys, as
 ``--gains FILE`` does with a tuned gain file of ``elbowsat benchmark``; and, before the tables,
-``analysis = "mystudy:measure"`` (optional: a function of each run,
-called in the worker). The jobs are (case × grid point × draw) × seeds × controllers; the ``n``
-draws are the same for every grid point (:mod:`~elbowsat.sweep.cases`,
-:mod:`~elbowsat.sweep.analysis`). Each override is applied onto the base scenario's keys and the
-result is validated by :meth:`Scenario.from_dict`; the job's scenario ``seed`` is the job's seed. A controller
+``analysis = "mystudy:measure"`` (optional: a function of each run, called in the worker) and
+``timing = true`` (optional: each row gets the controller's compute per sample and its ratio to
+``pinocchio.rnea``, :mod:`~elbowsat.sweep.timing`). The jobs are (case × grid point × draw) ×
+seeds × controllers; the ``n`` draws are the same for every grid point
+(:mod:`~elbowsat.sweep.cases`, :mod:`~elbowsat.sweep.analysis`). Each override is applied onto
+the base scenario's keys and the result is validated by :meth:`Scenario.from_dict`; the job's
+scenario ``seed`` is the job's seed. A controller
 takes the ``[controller]`` keys it knows, as ``elbowsat compare`` does.
 """
 
@@ -58,7 +60,7 @@ from elbowsat.sweep.jobs import Job
 __all__ = ["SWEEP_KEYS", "SweepSpec", "job_id", "load_sweep"]
 
 #: Top-level keys of a sweep file.
-SWEEP_KEYS = ("base", "controllers", "seeds", "timeout", "grid", "random", "cases", "analysis", "gains")
+SWEEP_KEYS = ("base", "controllers", "seeds", "timeout", "grid", "random", "cases", "analysis", "gains", "timing")
 #: Scenario keys that are axes of their own (``controllers``, ``seeds``), not dotted keys.
 _AXES = {"controller": "controllers = [...]", "seed": "seeds = [...]"}
 
@@ -129,6 +131,7 @@ class SweepSpec:
         cases: Case name → its dotted keys and values (empty: no ``[cases]``).
         analysis: The per-job analysis as ``module:function``, or None.
         gains: Controller name → its own ``[controller]`` keys, over the base's (empty: none).
+        timing: Time each job's controller against ``pinocchio.rnea`` (:mod:`~elbowsat.sweep.timing`).
     """
 
     base: dict[str, Any]
@@ -142,6 +145,7 @@ class SweepSpec:
     cases: dict[str, dict[str, Any]] = field(default_factory=dict)
     analysis: str | None = None
     gains: dict[str, dict[str, Any]] = field(default_factory=dict)
+    timing: bool = False
 
     @property
     def swept_keys(self) -> list[str]:
@@ -203,7 +207,9 @@ class SweepSpec:
                     accepted = CONTROLLERS[name].options
                     options = scenario.get("controller_options", {})
                     scenario["controller_options"] = {k: v for k, v in options.items() if k in accepted}
-                    yield Job(identity, name, seed, swept, scenario, self.timeout, invalid, self.analysis)
+                    yield Job(
+                        identity, name, seed, swept, scenario, self.timeout, invalid, self.analysis, timed=self.timing
+                    )
 
     def to_dict(self) -> dict[str, Any]:
         """The sweep as plain values (for ``sweep.json``), the base resolved with its defaults."""
@@ -222,6 +228,7 @@ class SweepSpec:
             **({"cases": self.cases} if self.cases else {}),
             **({"analysis": self.analysis} if self.analysis else {}),
             **({"gains": self.gains} if self.gains else {}),
+            **({"timing": True} if self.timing else {}),
         }
 
     def fingerprint(self) -> str:
@@ -396,6 +403,9 @@ def load_sweep(
                 f"controller.{option} is an option of none of the sweep's controllers ({format_choices(controllers)})"
             )
     gains = _gains(data.get("gains", {}), controllers)
+    timing = data.get("timing", False)
+    if not isinstance(timing, bool):
+        raise SweepError(f"sweep key 'timing' must be true or false, got {timing!r}")
     spec = SweepSpec(
         base,
         controllers,
@@ -408,6 +418,7 @@ def load_sweep(
         cases,
         analysis,
         gains,
+        timing,
     )
     check_jobs(len(spec), "the sweep")
     if len(spec) == 0:

@@ -64,10 +64,15 @@ def metric_keys() -> list[str]:
     return list(empty.metrics())
 
 
-def table_columns(swept: Sequence[str]) -> list[str]:
-    """``job_id``, ``controller``, ``seed``, the swept keys, the metrics, ``status``, ``wall_time_s``."""
+def table_columns(swept: Sequence[str], timing: bool = False) -> list[str]:
+    """``job_id``, ``controller``, ``seed``, the swept keys, the metrics, ``status``, ``wall_time_s``.
+
+    A ``timing`` sweep's two :data:`~elbowsat.sweep.timing.TIMING_COLUMNS` come before ``status``.
+    """
+    from elbowsat.sweep.timing import TIMING_COLUMNS
+
     head = ["job_id", "controller", "seed", *swept]
-    tail = ["status", "wall_time_s"]
+    tail = [*(TIMING_COLUMNS if timing else ()), "status", "wall_time_s"]
     return [*head, *(key for key in metric_keys() if key not in head and key not in tail), *tail]
 
 
