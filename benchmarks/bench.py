@@ -5,8 +5,8 @@ Usage::
     PYTHONPATH=. python benchmarks/bench.py [--robots planar_elbow ur5 panda] [--repeats 15] [--binding]
         [--default-only] [--kernel numba|numpy] [--scaling] [--json FILE]
 
-Prints the tables of :func:`elbowsat.bench.format_table` (and, with ``--scaling``, of
-:func:`elbowsat.bench_scaling.format_scaling`); ``--json`` also writes the records and the versions
+Prints the tables of :func:`elbowsat.bench.table.format_table` (and, with ``--scaling``, of
+:func:`elbowsat.bench.scaling.format_scaling`); ``--json`` also writes the records and the versions
 and machine they were measured on. Timings depend on the machine; nothing is asserted.
 """
 
@@ -17,8 +17,7 @@ import json
 import sys
 from pathlib import Path
 
-from elbowsat.bench import DEFAULT_ROBOTS, environment, format_table, run_benchmark
-from elbowsat.bench_scaling import format_scaling, run_scaling
+from elbowsat.bench import DEFAULT_ROBOTS, environment, format_scaling, format_table, run_benchmark, run_scaling
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,12 +33,12 @@ ROOT = DOCS.parent
 if str(ROOT) not in sys.path:  # run from a checkout without installing the package
     sys.path.insert(0, str(ROOT))
 
+from elbowsat._io import atomic_write  # noqa: E402
 from elbowsat.benchmark import load_benchmark, run_benchmark  # noqa: E402
 from elbowsat.benchmark.objective import NOT_SETTLED_FACTOR, PENALTY  # noqa: E402
 from elbowsat.benchmark.report import render_report  # noqa: E402
 from elbowsat.benchmark.spec import BenchmarkSpec  # noqa: E402
 from elbowsat.controllers import CONTROLLERS  # noqa: E402
-from elbowsat.io import atomic_write  # noqa: E402
 
 SPEC = ROOT / "examples" / "benchmark.toml"
 PAGE = DOCS / "benchmark.md"

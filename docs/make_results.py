@@ -21,8 +21,8 @@ import tempfile
 from pathlib import Path
 
 from elbowsat.compare import compare
-from elbowsat.plotting import save_comparison_figures
 from elbowsat.sim import Scenario, load_scenario, versions
+from elbowsat.viz.plotting import save_comparison_figures
 
 #: Shipped scenarios compared, with a title. ``NAME@paper-gains`` is the shipped scenario with the
 #: ``[controller]`` table of Section 4 (the paper's gains, read from ``planar_elbow.toml``).

@@ -37,13 +37,13 @@ from elbowsat.models.base_parameters import BaseParameters, base_parameters
 from elbowsat.models.dynamics import Dynamics
 from elbowsat.models.regressor import ElbowPaperRegressor, Regressor, SlotineLiRegressor, make_regressor
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
-from elbowsat.plants.pinocchio import PinocchioPlant as Plant
-from elbowsat.replay import replay  # the submodule, then the function under its name (meshcat when called)
+from elbowsat.plants.pinocchio import PinocchioPlant
 from elbowsat.saturation import saturate
 from elbowsat.sim import Scenario, default_scenario, load_scenario
 from elbowsat.sim.result import SimulationResult, load_result
 from elbowsat.sim.simulation import simulate
 from elbowsat.trajectories import Cubic, FileTrajectory, Quintic, Reference, Trajectory, Waypoints
+from elbowsat.viz.replay import replay  # meshcat is imported only when a replay is asked for
 
 __all__ = [
     "CONTROLLERS",
@@ -66,7 +66,7 @@ __all__ = [
     "NonFiniteError",
     "OptionError",
     "OutputError",
-    "Plant",
+    "PinocchioPlant",
     "Quintic",
     "Reference",
     "Regressor",

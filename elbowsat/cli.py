@@ -229,7 +229,7 @@ def _robots(args: argparse.Namespace) -> int:
 
 def _bench(args: argparse.Namespace) -> int:
     from elbowsat import bench
-    from elbowsat.io import output_file, write_json
+    from elbowsat._io import output_file, write_json
 
     if args.json is not None:
         output_file(args.json)  # a device or a folder is refused before the benchmark, not after
@@ -240,12 +240,10 @@ def _bench(args: argparse.Namespace) -> int:
     print(bench.format_table(records))
     scaling = []
     if args.scaling:
-        from elbowsat import bench_scaling
-
         kernels = None if args.kernel in (None, "auto") else (args.kernel,)
-        scaling = bench_scaling.run_scaling(kernels=kernels, progress=report)
+        scaling = bench.run_scaling(kernels=kernels, progress=report)
         print()
-        print(bench_scaling.format_scaling(scaling))
+        print(bench.format_scaling(scaling))
     if args.json is not None:
         content: Any = [r._asdict() for r in records]
         if args.scaling:

@@ -24,11 +24,11 @@ from typing import Any
 
 import numpy as np
 
+from elbowsat._io import write_json
 from elbowsat._validation import format_choices
 from elbowsat._version import versions
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.exceptions import ElbowsatError, OptionError, RunFileError, ScenarioError
-from elbowsat.io import write_json
 from elbowsat.sim.result import SimulationResult, check_meta, load_result
 from elbowsat.sim.scenario import Scenario
 

@@ -52,7 +52,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     controller = elbowsat.AdaptiveSaturatedController(robot)
     print(f"  regressor: {controller.regressor.count} base parameters")
-    plant = elbowsat.Plant(robot, input_scaling=1.1, payload=0.5, disturbance=0.01, rng=np.random.default_rng(0))
+    plant = elbowsat.PinocchioPlant(
+        robot, input_scaling=1.1, payload=0.5, disturbance=0.01, rng=np.random.default_rng(0)
+    )
     q0 = pin.neutral(robot.model)  # q = 0 for revolute joints
     qf = pin.integrate(robot.model, q0, np.full(robot.nv, 0.6))  # 0.6 rad on every joint (⊕ handles nq ≠ nv)
     api = elbowsat.simulate(controller, plant, elbowsat.Cubic(robot.model, q0, qf, td=2.0), duration=5.0)

@@ -41,7 +41,7 @@ def run(name: str, out: Path | None) -> bool:
     q0, qf, input_scaling = MOVES[name]
     robot = elbowsat.load_robot(name)
     controller = elbowsat.AdaptiveSaturatedController(robot)  # default gains, base-parameter regressor
-    plant = elbowsat.Plant(
+    plant = elbowsat.PinocchioPlant(
         robot, input_scaling=input_scaling, payload=2.0, disturbance=0.01, rng=np.random.default_rng(0)
     )
     trajectory = elbowsat.Cubic(robot.model, q0, qf, td=2.0)

@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from elbowsat.result import SimulationResult
-from elbowsat.scenario import Scenario
+from elbowsat.sim import Scenario
+from elbowsat.sim.result import SimulationResult
 
 #: A job whose payload is at least this kills its own worker process (SIGKILL), as a crash would.
 CRASH_PAYLOAD = 1.5

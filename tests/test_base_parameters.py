@@ -125,7 +125,7 @@ def _chain_urdf(n: int) -> str:
 
 def test_the_streamed_reduction_is_a_valid_base(monkeypatch):
     """Block by block (its R factor only), the reduction keeps the rank and W π = W_I T π at new states."""
-    from elbowsat.bench_scaling import serial_chain
+    from elbowsat.bench.scaling import serial_chain
 
     bp_module = importlib.import_module("elbowsat.models.base_parameters")  # the package's name is the function
     model = serial_chain(9)

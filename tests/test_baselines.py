@@ -101,7 +101,7 @@ def test_computed_torque_default_is_omega_n_10(elbow):
 @pytest.fixture
 def loaded_plant(elbow):
     """The elbow with a payload and Ψ ≠ I: the truth only the oracle may read."""
-    return elbowsat.Plant(elbow, input_scaling=[1.3, 1.1], payload=PAYLOAD)
+    return elbowsat.PinocchioPlant(elbow, input_scaling=[1.3, 1.1], payload=PAYLOAD)
 
 
 def test_oracle_by_hand_with_a_payload(elbow, loaded_plant, rng):
@@ -222,7 +222,7 @@ _vector = st.tuples(_coordinate, _coordinate).map(np.array)
 def bounded_controllers():
     """Every baseline on the elbow with tight bounds ū = (1, 0.5) N·m, so that the bound binds."""
     elbow = elbowsat.load_robot("planar_elbow", torque_limit=[1.0, 0.5])
-    plant = elbowsat.Plant(elbow, input_scaling=1.3, payload=PAYLOAD)
+    plant = elbowsat.PinocchioPlant(elbow, input_scaling=1.3, payload=PAYLOAD)
     return {
         name: CONTROLLERS[name].from_options(elbow, dt=DT, torque_limit=elbow.torque_limit, options={}, plant=plant)
         for name in BASELINES
@@ -244,7 +244,7 @@ def test_every_baseline_respects_the_bound(bounded_controllers, name, q, v, q_d,
 @pytest.mark.parametrize("name", BASELINES)
 def test_bound_binds_on_a_far_reference(elbow, name):
     """A reference 2 rad away drives every baseline into the bound: u_i = ±ū_i, δ ≠ 0."""
-    plant = elbowsat.Plant(elbow)
+    plant = elbowsat.PinocchioPlant(elbow)
     controller = CONTROLLERS[name].from_options(elbow, dt=DT, torque_limit=LIMIT, options={}, plant=plant)
     zero = np.zeros(2)
     u = controller.update(zero, zero, np.array([2.0, 2.0]), zero, zero)
@@ -343,7 +343,7 @@ def test_bad_omega_n(elbow, omega_n):
     with pytest.raises(InvalidGainError, match="omega_n"):
         ComputedTorqueController(elbow, omega_n=omega_n)
     with pytest.raises(InvalidGainError, match="omega_n"):
-        OracleController.for_plant(elbowsat.Plant(elbow), omega_n=omega_n)
+        OracleController.for_plant(elbowsat.PinocchioPlant(elbow), omega_n=omega_n)
     for name in ("computed-torque", "oracle"):
         with pytest.raises(InvalidGainError, match="omega_n"):
             _paper_scenario_controller(name, controller_options={"omega_n": omega_n})

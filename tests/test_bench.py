@@ -9,8 +9,7 @@ import sys
 
 import pytest
 
-from elbowsat.bench import BenchmarkRecord, format_table, run_benchmark
-from elbowsat.bench_scaling import format_scaling, run_scaling, serial_chain
+from elbowsat.bench import BenchmarkRecord, format_scaling, format_table, run_benchmark, run_scaling, serial_chain
 
 TIMES = ("regressor_us", "update_us", "update_ratio", "sim_real_time_factor", "slotine_li_us", "model_reference_us")
 PARTS = ("pinocchio_us", "loop_solve_us", "implicit_step_us", "rest_us")

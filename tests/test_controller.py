@@ -238,7 +238,7 @@ def test_saturating_updates_by_hand(elbow, analytic_elbow, rng):
 def _saturating_loop(controller, steps, seed):
     """Closed loop that saturates (Λ = 5, θ̂(0) = θ, t_d = 1 s) without diverging; returns the torques."""
     elbow = elbowsat.load_robot("planar_elbow")
-    plant = elbowsat.Plant(elbow, input_scaling=1.3, disturbance=0.01, rng=np.random.default_rng(seed))
+    plant = elbowsat.PinocchioPlant(elbow, input_scaling=1.3, disturbance=0.01, rng=np.random.default_rng(seed))
     trajectory = elbowsat.Cubic(elbow.model, [0.0, 0.0], [1.0, 2.0], 1.0)
     q, v, torques = np.zeros(2), np.zeros(2), []
     for k in range(steps):

@@ -28,9 +28,9 @@ from doc_outputs import same_output, shown_outputs
 
 import elbowsat
 from elbowsat.cli import _parser, main
-from elbowsat.result import SERIES
 from elbowsat.sim import schema
 from elbowsat.sim.loading import shipped_scenarios
+from elbowsat.sim.result import SERIES
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]

@@ -66,7 +66,7 @@ def test_a_run_that_would_not_end_or_would_overflow_is_refused_before_it_starts(
 def test_a_stiff_but_feasible_run_says_its_cost_before_it_starts(tmp_path, capsys):
     """coulomb_width = 1e-6 needs about 2·10⁴ sub-steps a period: announced with its count and wall time."""
     robot = elbowsat.load_robot("planar_elbow")
-    plant = elbowsat.Plant(robot, coulomb_friction=1.0, coulomb_width=1e-6)
+    plant = elbowsat.PinocchioPlant(robot, coulomb_friction=1.0, coulomb_width=1e-6)
     with pytest.warns(elbowsat.ElbowsatWarning, match="RK4 sub-steps per control period"):
         substeps = plant.check_cost(np.zeros(2), 0.001, 500)
     assert 1_000 < substeps <= MAX_SUBSTEPS
@@ -74,7 +74,7 @@ def test_a_stiff_but_feasible_run_says_its_cost_before_it_starts(tmp_path, capsy
 
 def test_a_stop_request_is_seen_inside_a_long_period():
     robot = elbowsat.load_robot("planar_elbow")
-    plant = elbowsat.Plant(robot, coulomb_friction=1.0, coulomb_width=1e-6)
+    plant = elbowsat.PinocchioPlant(robot, coulomb_friction=1.0, coulomb_width=1e-6)
     asked = []
     plant.stop = lambda: asked.append(1) or len(asked) > 2
     with pytest.raises(PeriodInterrupted):

@@ -216,7 +216,7 @@ def test_lemma1_bound_along_a_saturating_run(elbow):
     """A run in which the bounds do bind (δ ≠ 0, η ≠ 0): Section 4's move with the elbow's defaults."""
     gains = elbowsat.AdaptiveSaturatedGains()
     controller = elbowsat.AdaptiveSaturatedController(elbow, gains=gains)
-    plant = elbowsat.Plant(elbow, input_scaling=1.3, disturbance=0.01, rng=np.random.default_rng(0))
+    plant = elbowsat.PinocchioPlant(elbow, input_scaling=1.3, disturbance=0.01, rng=np.random.default_rng(0))
     trajectory = elbowsat.Cubic(elbow.model, [0.0, 0.0], [1.0, 2.0], 1.0)
     result = elbowsat.simulate(controller, plant, trajectory, 0.5)
     assert not result.diverged

@@ -25,7 +25,7 @@ import elbowsat
 from elbowsat.exceptions import RobotError
 from elbowsat.plants import MujocoPlant, PinocchioPlant
 from elbowsat.plants.mujoco import MissingExtraError, import_mujoco
-from elbowsat.scenario import Scenario, load_scenario
+from elbowsat.sim import Scenario, load_scenario
 
 #: Shortened durations of the shipped default scenarios, in s (each default move lasts 2 s).
 DURATIONS = {"planar_elbow": 1.5, "ur5": 1.0, "panda": 1.0}

@@ -1,8 +1,8 @@
-"""Every output path is written only over a regular file or nothing (``elbowsat/io.py``, issue 21).
+"""Every output path is written only over a regular file or nothing (``elbowsat/_io.py``, issue 21).
 
-:func:`~elbowsat.io.output_file` resolves a symlink to its target and refuses a target that is not a
+:func:`~elbowsat._io.output_file` resolves a symlink to its target and refuses a target that is not a
 regular file (a FIFO stands for ``/dev/full`` and other device nodes, which a test cannot make
-without root); :class:`~elbowsat.io.RunFolder` decides what ``--out`` means before the run (a link
+without root); :class:`~elbowsat._io.RunFolder` decides what ``--out`` means before the run (a link
 is written through, the current folder is refused) and removes the temporary folders of dead runs.
 """
 
@@ -19,9 +19,9 @@ from conftest import child_env
 from test_run_folders import _child_obeys_modes, _without_dac_override
 
 import elbowsat
+from elbowsat._io import RunFolder, atomic_write, output_file, remove_stale, write_json
 from elbowsat.cli import main
 from elbowsat.exceptions import OutputError
-from elbowsat.io import RunFolder, atomic_write, output_file, remove_stale, write_json
 
 SHORT = "duration = 0.05\n"
 

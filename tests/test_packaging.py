@@ -70,39 +70,40 @@ def test_all_of_every_module_names_what_it_defines():
             assert hasattr(module, name), f"{module_name}.__all__ names {name!r}, which does not exist"
 
 
-#: Modules that moved into a subpackage, and where they went: the old import paths still work
-#: (`elbowsat.plant`, whose `Plant` is `PinocchioPlant` under its historical name, is tested in test_plants.py).
-MOVED = {
-    "elbowsat.robots": "elbowsat.models.robots",
-    "elbowsat.dynamics": "elbowsat.models.dynamics",
-    "elbowsat.inertial": "elbowsat.models.inertial",
-    "elbowsat.base_parameters": "elbowsat.models.base_parameters",
-    "elbowsat.regressor": "elbowsat.models.regressor",
-    "elbowsat.configurations": "elbowsat.models.configurations",
-    "elbowsat.simulation": "elbowsat.sim.simulation",
-    "elbowsat.result": "elbowsat.sim.result",
-    "elbowsat.replay": "elbowsat.viz.replay",
-    "elbowsat.plotting": "elbowsat.viz.plotting",
-}
+#: Top-level modules that moved into a subpackage (issue 23 removed their re-export shims).
+REMOVED = (
+    "elbowsat.base_parameters",
+    "elbowsat.bench_scaling",
+    "elbowsat.bench_sim",
+    "elbowsat.bench_timing",
+    "elbowsat.configurations",
+    "elbowsat.dynamics",
+    "elbowsat.feasibility",
+    "elbowsat.inertial",
+    "elbowsat.io",
+    "elbowsat.plant",
+    "elbowsat.plotting",
+    "elbowsat.regressor",
+    "elbowsat.replay",
+    "elbowsat.result",
+    "elbowsat.robots",
+    "elbowsat.scenario",
+    "elbowsat.simulation",
+)
 
 
-@pytest.mark.parametrize("old, new", sorted(MOVED.items()))
-def test_a_moved_module_keeps_its_old_import_path(old, new):
-    shim, moved = __import__(old, fromlist=["_"]), __import__(new, fromlist=["_"])
-    names = getattr(shim, "__all__", moved.__all__)  # a star import re-exports the moved module's __all__
-    assert names, f"{old} re-exports nothing"
-    for name in names:  # the very objects, so isinstance checks and identity hold across both paths
-        assert getattr(shim, name) is getattr(moved, name), f"{old}.{name} is not {new}.{name}"
+@pytest.mark.parametrize("old", REMOVED)
+def test_a_moved_module_has_no_shim_at_its_old_path(old):
+    with pytest.raises(ModuleNotFoundError):
+        __import__(old, fromlist=["_"])
 
 
-def test_the_scenario_shim_re_exports_the_sim_package():
-    import elbowsat.scenario as shim
-    import elbowsat.sim as sim
+def test_the_top_level_exports_the_pinocchio_engine_under_its_own_name():
+    from elbowsat.plants import PinocchioPlant
+    from elbowsat.viz.replay import replay
 
-    for name in shim.__all__:
-        assert name == "versions" or getattr(shim, name) is getattr(sim, name, None) or name.isupper(), name
-    assert shim.Scenario is sim.Scenario and shim.load_scenario is sim.load_scenario
-    assert shim.scenario_keys() == sim.scenario_keys()
+    assert elbowsat.PinocchioPlant is PinocchioPlant and not hasattr(elbowsat, "Plant")
+    assert elbowsat.replay is replay
 
 
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))

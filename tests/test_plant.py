@@ -24,7 +24,7 @@ def _reference_solution(analytic_elbow, q, v, tau, duration):
 @pytest.mark.parametrize("substeps", [1, 4])
 def test_one_period_matches_eq53(elbow, analytic_elbow, rng, substeps):
     psi = np.array([1.3, 0.8])
-    plant = elbowsat.Plant(elbow, input_scaling=psi, substeps=substeps)
+    plant = elbowsat.PinocchioPlant(elbow, input_scaling=psi, substeps=substeps)
     for _ in range(5):
         q, v = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-2, 2, 2)
         u = rng.uniform(-1, 1, 2) * np.array([13.0, 4.0])
@@ -41,7 +41,7 @@ def test_rk4_error_is_fourth_order(elbow, analytic_elbow):
     q, v, u = np.array([0.3, -0.5]), np.array([1.0, 2.0]), np.array([2.0, -1.0])
     errors = []
     for dt in (0.04, 0.02):
-        step = elbowsat.Plant(elbow).step(q, v, u, dt)
+        step = elbowsat.PinocchioPlant(elbow).step(q, v, u, dt)
         q_ref, v_ref = _reference_solution(analytic_elbow, q, v, u, dt)
         errors.append(np.linalg.norm(np.concatenate([step.q - q_ref, step.v - v_ref])))
     assert 16 < errors[0] / errors[1] < 64
@@ -49,7 +49,7 @@ def test_rk4_error_is_fourth_order(elbow, analytic_elbow):
 
 def test_free_motion_conserves_energy(elbow, analytic_elbow):
     """Zero torque, zero disturbance: released at rest, the arm swings and E = ½ q̇ᵀ D q̇ + P stays put."""
-    plant = elbowsat.Plant(elbow, disturbance=0.0)
+    plant = elbowsat.PinocchioPlant(elbow, disturbance=0.0)
     q, v = np.array([0.3, -0.5]), np.zeros(2)
     energy0 = analytic_elbow.energy(q, v)
     zero, max_speed, drift = np.zeros(2), 0.0, 0.0
@@ -65,7 +65,7 @@ def test_free_motion_conserves_energy(elbow, analytic_elbow):
 def test_holding_torque_keeps_the_arm_at_rest(elbow, analytic_elbow):
     """u = Ψ⁻¹ G(q) from eq. (53) balances gravity exactly."""
     psi = np.array([1.3, 1.3])
-    plant = elbowsat.Plant(elbow, input_scaling=psi)
+    plant = elbowsat.PinocchioPlant(elbow, input_scaling=psi)
     q = np.array([0.4, 0.9])
     u = analytic_elbow.G(q) / psi
     state = (q, np.zeros(2))
@@ -77,7 +77,7 @@ def test_holding_torque_keeps_the_arm_at_rest(elbow, analytic_elbow):
 
 
 def test_actuators_clip_and_count(elbow):
-    plant = elbowsat.Plant(elbow)
+    plant = elbowsat.PinocchioPlant(elbow)
     q, v = np.array([0.2, 0.1]), np.array([0.5, -0.5])
     over = plant.step(q, v, np.array([20.0, -10.0]), 0.001)
     at_bound = plant.step(q, v, np.array([13.0, -4.0]), 0.001)
@@ -91,7 +91,7 @@ def test_actuators_clip_and_count(elbow):
 
 
 def test_plant_torque_limit_override(elbow):
-    plant = elbowsat.Plant(elbow, torque_limit=[1.0, 1.0])
+    plant = elbowsat.PinocchioPlant(elbow, torque_limit=[1.0, 1.0])
     step = plant.step(np.zeros(2), np.zeros(2), np.array([2.0, 0.5]), 0.001)
     assert step.violated
     np.testing.assert_array_equal(step.u, [1.0, 0.5])
@@ -99,7 +99,7 @@ def test_plant_torque_limit_override(elbow):
 
 def _disturbances(seed, bound=0.01, steps=20):
     elbow = elbowsat.load_robot("planar_elbow")
-    plant = elbowsat.Plant(elbow, disturbance=bound, rng=np.random.default_rng(seed))
+    plant = elbowsat.PinocchioPlant(elbow, disturbance=bound, rng=np.random.default_rng(seed))
     q, v, ws = np.zeros(2), np.zeros(2), []
     for _ in range(steps):
         step = plant.step(q, v, np.array([1.0, 0.5]), 0.001)
@@ -130,7 +130,7 @@ def test_disturbance_is_bounded_and_redrawn():
 def test_disturbance_enters_eq53(elbow, analytic_elbow):
     """The drawn w is added to Ψ u: the step equals eq. (53) with τ = Ψ u + w."""
     psi = np.array([1.3, 1.3])
-    plant = elbowsat.Plant(elbow, input_scaling=psi, disturbance=0.5, rng=np.random.default_rng(1))
+    plant = elbowsat.PinocchioPlant(elbow, input_scaling=psi, disturbance=0.5, rng=np.random.default_rng(1))
     q, v, u = np.array([0.1, 0.2]), np.array([0.3, 0.4]), np.array([2.0, 1.0])
     step = plant.step(q, v, u, 0.002)
     assert np.all(step.w != 0.0)
@@ -141,7 +141,7 @@ def test_disturbance_enters_eq53(elbow, analytic_elbow):
 
 def test_zero_disturbance_draws_nothing(elbow):
     rng = np.random.default_rng(3)
-    plant = elbowsat.Plant(elbow, disturbance=0.0, rng=rng)
+    plant = elbowsat.PinocchioPlant(elbow, disturbance=0.0, rng=rng)
     step = plant.step(np.zeros(2), np.zeros(2), np.zeros(2), 0.001)
     np.testing.assert_array_equal(step.w, 0.0)
 
@@ -151,7 +151,7 @@ def test_payload_is_a_point_mass_at_the_tip(elbow, analytic_elbow, rng):
     m, l1, l2 = 2.0, 0.4, 0.4
     theta = analytic_elbow.theta + m * np.array([l1**2 + l2**2, l1 * l2, l2**2, l1, l2])
     loaded = type(analytic_elbow)(theta=theta)
-    plant = elbowsat.Plant(elbow, payload=m)
+    plant = elbowsat.PinocchioPlant(elbow, payload=m)
     dyn = elbowsat.Dynamics(plant.model)
     for _ in range(10):
         q, v = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-2, 2, 2)
@@ -164,7 +164,7 @@ def test_payload_is_a_point_mass_at_the_tip(elbow, analytic_elbow, rng):
 
 def test_continuous_joints_stay_on_the_circle(continuous_elbow_urdf):
     robot = elbowsat.load_robot(continuous_elbow_urdf, torque_limit=[13.0, 4.0])
-    plant = elbowsat.Plant(robot)
+    plant = elbowsat.PinocchioPlant(robot)
     q, v = np.array([1.0, 0.0, 1.0, 0.0]), np.zeros(2)
     for _ in range(500):
         step = plant.step(q, v, np.zeros(2), 0.001)
@@ -189,9 +189,9 @@ def test_continuous_joints_stay_on_the_circle(continuous_elbow_urdf):
 )
 def test_invalid_plant_settings(elbow, kwargs, pattern):
     with pytest.raises(InvalidGainError, match=pattern):
-        elbowsat.Plant(elbow, **kwargs)
+        elbowsat.PinocchioPlant(elbow, **kwargs)
 
 
 def test_wrong_length_input_scaling(elbow):
     with pytest.raises(elbowsat.ShapeError, match="input_scaling must have length 2"):
-        elbowsat.Plant(elbow, input_scaling=[1.0, 1.0, 1.0])
+        elbowsat.PinocchioPlant(elbow, input_scaling=[1.0, 1.0, 1.0])

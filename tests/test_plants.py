@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 import elbowsat
 from elbowsat.exceptions import InvalidGainError, ScenarioError
 from elbowsat.plants import ENGINES, PinocchioPlant, Plant
-from elbowsat.scenario import Scenario, load_scenario
+from elbowsat.sim import Scenario, load_scenario
 
 
 def _coast(plant: Plant, v0: float, duration: float, dt: float = 0.001) -> np.ndarray:
@@ -77,12 +77,9 @@ def test_armature_adds_to_the_diagonal_of_D(robots, rng):
 
 
 def test_the_simulator_sees_only_the_base_class(elbow):
-    """Both engines are Plants, the old name is the Pinocchio plant, and the base is abstract."""
+    """Both engines are Plants, the top level exports the Pinocchio plant, and the base is abstract."""
     assert issubclass(ENGINES["pinocchio"], Plant) and issubclass(ENGINES["mujoco"], Plant)
-    assert elbowsat.Plant is PinocchioPlant
-    from elbowsat.plant import Plant as Historical
-
-    assert Historical is PinocchioPlant
+    assert elbowsat.PinocchioPlant is PinocchioPlant
     with pytest.raises(TypeError):
         Plant(elbow)  # type: ignore[abstract]
 

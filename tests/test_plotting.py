@@ -19,7 +19,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 import elbowsat
-from elbowsat import plotting
+from elbowsat.viz import plotting
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 #: The per-joint figures and the series each one must draw, joint by joint.
@@ -231,7 +231,7 @@ def test_plotting_uses_no_pyplot(tmp_path):
     env["PYTHONPATH"] = os.pathsep.join(
         [str(Path(elbowsat.__file__).resolve().parent.parent), *filter(None, [env.get("PYTHONPATH")])]
     )
-    code = "import sys, elbowsat.plotting; print('matplotlib.pyplot' in sys.modules)"
+    code = "import sys, elbowsat.viz.plotting; print('matplotlib.pyplot' in sys.modules)"
     proc = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "False"

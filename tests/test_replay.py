@@ -37,7 +37,8 @@ import pytest
 import elbowsat
 from elbowsat.cli import main
 from elbowsat.compare import ComparisonResult, compare
-from elbowsat.replay import FPS, LiveReplay
+from elbowsat.viz.replay import LiveReplay
+from elbowsat.viz.scene import FPS
 
 ROOT = Path(__file__).resolve().parent.parent
 FIGURES = ROOT / "docs" / "figures" / "replay"
@@ -250,7 +251,7 @@ def arms_without_meshes(tmp_path_factory) -> dict[str, Path]:
 def test_import_elbowsat_imports_no_meshcat(tmp_path):
     code = (
         "import sys, elbowsat\n"
-        "from elbowsat.replay import LiveReplay\n"
+        "from elbowsat.viz.replay import LiveReplay\n"
         "assert callable(elbowsat.replay)\n"
         "print('meshcat' in sys.modules)\n"
     )
@@ -264,7 +265,7 @@ def test_import_elbowsat_imports_no_meshcat(tmp_path):
 
 def test_replay_is_public():
     assert "replay" in elbowsat.__all__ and "ReplayError" in elbowsat.__all__
-    assert elbowsat.replay is sys.modules["elbowsat.replay"].replay
+    assert elbowsat.replay is sys.modules["elbowsat.viz.replay"].replay
     assert issubclass(elbowsat.ReplayError, elbowsat.ElbowsatError) and issubclass(elbowsat.ReplayError, ValueError)
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import elbowsat
-from elbowsat.result import SimulationResult
+from elbowsat.sim.result import SimulationResult
 
 METRIC_KEYS = {
     "robot",

@@ -131,7 +131,7 @@ def test_continuous_elbow_closed_loop_converges(continuous_elbow_urdf):
     robot = elbowsat.load_robot(continuous_elbow_urdf, torque_limit=[13.0, 4.0])
     model = robot.model
     controller = elbowsat.AdaptiveSaturatedController(robot)
-    plant = elbowsat.Plant(robot, input_scaling=1.3, disturbance=0.01, rng=np.random.default_rng(0))
+    plant = elbowsat.PinocchioPlant(robot, input_scaling=1.3, disturbance=0.01, rng=np.random.default_rng(0))
     q0 = pin.neutral(model)
     qf = pin.integrate(model, q0, np.array([1.0, 2.0]))
     trajectory = elbowsat.Cubic(model, q0, qf, 1.0)

@@ -1,4 +1,4 @@
-"""Run folders never lose or mix results (``elbowsat/io.py: RunFolder``, ``elbowsat simulate/compare --out``).
+"""Run folders never lose or mix results (``elbowsat/_io.py: RunFolder``, ``elbowsat simulate/compare --out``).
 
 A run is built under a temporary name beside its target and renamed into place at the end. A
 non-empty ``--out`` is refused (exit 2, nothing touched) unless ``--overwrite``, which replaces
@@ -23,9 +23,9 @@ import pytest
 from conftest import child_env
 
 import elbowsat
+from elbowsat._io import RunFolder
 from elbowsat.cli import main
 from elbowsat.exceptions import OutputError
-from elbowsat.io import RunFolder
 
 #: A short elbow run (0.3 s, 300 samples): enough to write every file of a run folder.
 SHORT = "duration = 0.3\n"

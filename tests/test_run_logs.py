@@ -13,9 +13,9 @@ import pytest
 from conftest import child_env
 
 import elbowsat
-from elbowsat import simulation
 from elbowsat.exceptions import OptionError, ResourceError, RunFileError
-from elbowsat.simulation import log_bytes
+from elbowsat.sim import simulation
+from elbowsat.sim.simulation import log_bytes
 
 #: Section 4 with the bounds binding (td = 0.5 s), cut to 0.4 s: 400 samples, saturated.
 BINDING = {"duration": 0.4, "trajectory": {"td": 0.5}}
@@ -151,7 +151,7 @@ def test_load_result_names_a_truncated_or_corrupt_run(tmp_path, full):
 def test_plant_refuses_a_non_positive_torque_limit(elbow):
     for bad in (-1.0, 0.0, [13.0, 0.0]):
         with pytest.raises(elbowsat.InvalidGainError, match="torque_limit must be positive"):
-            elbowsat.Plant(elbow, torque_limit=bad)
+            elbowsat.PinocchioPlant(elbow, torque_limit=bad)
 
 
 def test_compare_is_reachable_after_a_plain_import():

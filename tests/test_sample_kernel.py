@@ -20,8 +20,8 @@ from elbowsat.controllers import AdaptiveSaturatedGains, adaptive_saturated
 from elbowsat.controllers.adaptive_saturated import REST_TOLERANCE, AdaptiveSaturatedController, back_at_rest
 from elbowsat.controllers.kernels import KERNEL_VARIABLE, resolve_kernel
 from elbowsat.exceptions import KernelError, MissingExtraError, NonFiniteError
-from elbowsat.scenario import Scenario, load_scenario
-from elbowsat.simulation import simulate
+from elbowsat.sim import Scenario, load_scenario
+from elbowsat.sim.simulation import simulate
 
 pytest.importorskip("numba")
 

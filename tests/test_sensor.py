@@ -7,7 +7,7 @@ import pytest
 
 from elbowsat.exceptions import InvalidGainError, ScenarioError
 from elbowsat.plants import DelayLine, Sensor
-from elbowsat.scenario import Scenario, load_scenario
+from elbowsat.sim import Scenario, load_scenario
 
 DT = 0.001
 

@@ -122,7 +122,7 @@ def test_a_signal_while_the_files_are_written_lets_them_finish(tmp_path, monkeyp
     out = tmp_path / "R"
     assert cli.main(["simulate", str(scenario), "--out", str(out)]) == 130
     assert "SIGINT after the run had ended" in capsys.readouterr().err
-    from elbowsat.plotting import FIGURES
+    from elbowsat.viz.plotting import FIGURES
 
     assert {p.name for p in out.iterdir()} == {"metrics.json", "run.npz", "scenario.json", *FIGURES}
     assert json.loads((out / "metrics.json").read_text())["status"] != "interrupted"  # the run was complete
@@ -131,7 +131,8 @@ def test_a_signal_while_the_files_are_written_lets_them_finish(tmp_path, monkeyp
 
 def test_a_signal_after_the_last_sample_still_draws_the_figures(tmp_path, monkeypatch, capsys):
     """SIGINT while run.npz is saved (after the last sample): the docs say the figures are drawn; they were not."""
-    from elbowsat import cli, io
+    from elbowsat import _io as io
+    from elbowsat import cli
 
     write = io.write_json
 
@@ -144,7 +145,7 @@ def test_a_signal_after_the_last_sample_still_draws_the_figures(tmp_path, monkey
     scenario.write_text("duration = 0.05\n", encoding="utf-8")
     out = tmp_path / "R"
     assert cli.main(["simulate", str(scenario), "--out", str(out)]) == 130
-    from elbowsat.plotting import FIGURES
+    from elbowsat.viz.plotting import FIGURES
 
     assert {p.name for p in out.iterdir()} == {"metrics.json", "run.npz", "scenario.json", *FIGURES}
     assert json.loads((out / "metrics.json").read_text())["status"] != "interrupted"

@@ -77,7 +77,7 @@ def test_diverging_run_saves(diverging_result, tmp_path):
 
 def test_closed_loop_records_consistent_series(elbow):
     controller = elbowsat.AdaptiveSaturatedController(elbow)
-    plant = elbowsat.Plant(elbow, input_scaling=1.3, disturbance=0.01, rng=np.random.default_rng(0))
+    plant = elbowsat.PinocchioPlant(elbow, input_scaling=1.3, disturbance=0.01, rng=np.random.default_rng(0))
     trajectory = elbowsat.Cubic(elbow.model, [0.0, 0.0], [1.0, 2.0], 1.0)
     result = elbowsat.simulate(controller, plant, trajectory, 0.3)
     assert result.steps == 300
@@ -96,7 +96,7 @@ def test_closed_loop_records_consistent_series(elbow):
     np.testing.assert_array_equal(result.q[0], [0.0, 0.0])
     np.testing.assert_array_equal(result.v[0], [0.0, 0.0])
     # each sample is the plant stepped from the previous one (re-run the plant with the logged torques)
-    replay = elbowsat.Plant(elbow, input_scaling=1.3, disturbance=0.01, rng=np.random.default_rng(0))
+    replay = elbowsat.PinocchioPlant(elbow, input_scaling=1.3, disturbance=0.01, rng=np.random.default_rng(0))
     q, v = result.q[0], result.v[0]
     for k in range(20):
         step = replay.step(q, v, result.u[k], 0.001)
@@ -107,7 +107,7 @@ def test_closed_loop_records_consistent_series(elbow):
 
 def test_series_are_read_only(elbow):
     controller = elbowsat.AdaptiveSaturatedController(elbow)
-    plant = elbowsat.Plant(elbow)
+    plant = elbowsat.PinocchioPlant(elbow)
     result = elbowsat.simulate(controller, plant, elbowsat.Cubic(elbow.model, [0.0, 0.0], [1.0, 2.0], 1.0), 0.02)
     for name, array in result.series.items():
         assert not array.flags.writeable, name
@@ -116,15 +116,15 @@ def test_series_are_read_only(elbow):
 def test_controller_is_reset_before_the_run(elbow):
     controller = elbowsat.AdaptiveSaturatedController(elbow)
     trajectory = elbowsat.Cubic(elbow.model, [0.0, 0.0], [1.0, 2.0], 1.0)
-    first = elbowsat.simulate(controller, elbowsat.Plant(elbow), trajectory, 0.1)
-    second = elbowsat.simulate(controller, elbowsat.Plant(elbow), trajectory, 0.1)
+    first = elbowsat.simulate(controller, elbowsat.PinocchioPlant(elbow), trajectory, 0.1)
+    second = elbowsat.simulate(controller, elbowsat.PinocchioPlant(elbow), trajectory, 0.1)
     np.testing.assert_array_equal(first.u, second.u)
     np.testing.assert_array_equal(first.theta_hat, second.theta_hat)
 
 
 def test_violations_are_counted(elbow):
     controller = ConstantTorque(elbow, [20.0, 1.0])  # joint 1 over its 13 N·m bound
-    plant = elbowsat.Plant(elbow)
+    plant = elbowsat.PinocchioPlant(elbow)
     trajectory = elbowsat.Cubic(elbow.model, [0.0, 0.0], [0.0, 0.0], 1.0)
     result = elbowsat.simulate(controller, plant, trajectory, 0.05)
     assert controller.resets == 1
@@ -136,7 +136,7 @@ def test_violations_are_counted(elbow):
 def test_no_violation_at_the_bound(elbow):
     controller = ConstantTorque(elbow, [13.0, -4.0])
     result = elbowsat.simulate(
-        controller, elbowsat.Plant(elbow), elbowsat.Cubic(elbow.model, [0.0, 0.0], [0.0, 0.0], 1.0), 0.02
+        controller, elbowsat.PinocchioPlant(elbow), elbowsat.Cubic(elbow.model, [0.0, 0.0], [0.0, 0.0], 1.0), 0.02
     )
     assert result.metrics()["limit_violations"] == 0
     np.testing.assert_array_equal(result.metrics()["saturated_fraction"], [1.0, 1.0])
@@ -146,7 +146,7 @@ def test_runaway_velocity_stops_the_run(elbow):
     """With a huge bound and torque the arm spins past 1000 rad/s within a few samples."""
     robot = elbowsat.load_robot("planar_elbow", torque_limit=[1e6, 1e6])
     controller = ConstantTorque(robot, [1e6, 1e6])
-    plant = elbowsat.Plant(robot)
+    plant = elbowsat.PinocchioPlant(robot)
     result = elbowsat.simulate(controller, plant, elbowsat.Cubic(robot.model, [0.0, 0.0], [0.0, 0.0], 1.0), 1.0)
     assert result.diverged
     assert "runaway" in result.meta["divergence_reason"]
@@ -157,7 +157,7 @@ def test_runaway_velocity_stops_the_run(elbow):
 def test_initial_configuration_override(elbow):
     controller = ConstantTorque(elbow, [0.0, 0.0])
     trajectory = elbowsat.Cubic(elbow.model, [0.0, 0.0], [1.0, 2.0], 1.0)
-    result = elbowsat.simulate(controller, elbowsat.Plant(elbow), trajectory, 0.01, q0=np.array([0.5, -0.5]))
+    result = elbowsat.simulate(controller, elbowsat.PinocchioPlant(elbow), trajectory, 0.01, q0=np.array([0.5, -0.5]))
     np.testing.assert_array_equal(result.q[0], [0.5, -0.5])
     np.testing.assert_allclose(result.p[0], [0.5, -0.5])
 
@@ -166,14 +166,16 @@ def test_wrong_length_initial_configuration(elbow):
     controller = ConstantTorque(elbow, [0.0, 0.0])
     trajectory = elbowsat.Cubic(elbow.model, [0.0, 0.0], [1.0, 2.0], 1.0)
     with pytest.raises(elbowsat.ShapeError, match="q0 must have length 2"):
-        elbowsat.simulate(controller, elbowsat.Plant(elbow), trajectory, 0.01, q0=np.zeros(3))
+        elbowsat.simulate(controller, elbowsat.PinocchioPlant(elbow), trajectory, 0.01, q0=np.zeros(3))
 
 
 def test_progress_is_reported(elbow):
     calls = []
     controller = ConstantTorque(elbow, [0.0, 0.0])
     trajectory = elbowsat.Cubic(elbow.model, [0.0, 0.0], [0.0, 0.0], 1.0)
-    elbowsat.simulate(controller, elbowsat.Plant(elbow), trajectory, 0.2, progress=lambda k, n: calls.append((k, n)))
+    elbowsat.simulate(
+        controller, elbowsat.PinocchioPlant(elbow), trajectory, 0.2, progress=lambda k, n: calls.append((k, n))
+    )
     assert calls[-1] == (200, 200)
     assert all(n == 200 for _, n in calls)
     assert [k for k, _ in calls] == sorted(k for k, _ in calls)
@@ -182,7 +184,7 @@ def test_progress_is_reported(elbow):
 def test_meta_is_recorded(elbow):
     controller = ConstantTorque(elbow, [0.0, 0.0])
     trajectory = elbowsat.Cubic(elbow.model, [0.0, 0.0], [0.0, 0.0], 1.0)
-    result = elbowsat.simulate(controller, elbowsat.Plant(elbow), trajectory, 0.01, meta={"note": "hello"})
+    result = elbowsat.simulate(controller, elbowsat.PinocchioPlant(elbow), trajectory, 0.01, meta={"note": "hello"})
     assert result.meta["note"] == "hello"
     assert result.meta["robot"] == "planar_elbow"
     assert result.meta["controller"] == "constant"

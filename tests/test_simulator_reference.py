@@ -38,7 +38,7 @@ from conftest import CONTINUOUS_ELBOW_URDF
 
 import elbowsat
 from elbowsat.plants.sensor import Sensor
-from elbowsat.scenario import Scenario, load_scenario
+from elbowsat.sim import Scenario, load_scenario
 
 FIXTURE = Path(__file__).parent / "data" / "simulator_reference.npz"
 EXAMPLES = Path(__file__).parent.parent / "examples"
@@ -104,7 +104,7 @@ def run_case(name: str, folder: Path) -> elbowsat.SimulationResult:
             velocity_cutoff=100.0,
             rng=np.random.default_rng(3),
         )
-        plant = elbowsat.Plant(
+        plant = elbowsat.PinocchioPlant(
             robot,
             input_scaling=1.3,
             disturbance=0.01,

@@ -26,7 +26,7 @@ from conftest import child_env, without_timing
 import elbowsat
 from elbowsat.cli import main
 from elbowsat.exceptions import SweepError
-from elbowsat.scenario import Scenario, default_scenario, scenario_keys
+from elbowsat.sim import Scenario, default_scenario, scenario_keys
 from elbowsat.sweep import load_sweep, load_table, run_job, run_sweep, table_columns
 from elbowsat.sweep.table import RESULTS_FILE, metric_keys
 

@@ -18,7 +18,7 @@ from conftest import without_timing
 
 from elbowsat.cli import main
 from elbowsat.exceptions import SweepError
-from elbowsat.result import load_result
+from elbowsat.sim.result import load_result
 from elbowsat.sweep import ProcessPoolBackend, load_analysis, load_sweep, load_table, run_sweep, table_columns
 from elbowsat.sweep.analysis import ANALYSIS_FILE
 

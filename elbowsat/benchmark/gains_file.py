@@ -23,10 +23,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from elbowsat._io import atomic_write
 from elbowsat._toml import read_toml_file
 from elbowsat._validation import format_choices
 from elbowsat.exceptions import GainsFileError
-from elbowsat.io import atomic_write
 
 if TYPE_CHECKING:
     from elbowsat.sim import Scenario

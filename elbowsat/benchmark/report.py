@@ -10,9 +10,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from elbowsat._io import atomic_write
 from elbowsat.benchmark.objective import NOT_SETTLED_FACTOR, PENALTY
 from elbowsat.benchmark.stats import CONFIDENCE
-from elbowsat.io import atomic_write
 
 __all__ = ["REPORT_FILE", "headline", "render_report", "save_figures", "write_report"]
 

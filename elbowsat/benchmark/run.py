@@ -25,6 +25,7 @@ from typing import Any
 
 import pinocchio as pin
 
+from elbowsat._io import remove_entries, write_json
 from elbowsat._version import versions
 from elbowsat.benchmark.gains_file import GainsFile, save_gains
 from elbowsat.benchmark.report import FIGURES_DIR, REPORT_FILE, write_report
@@ -35,7 +36,6 @@ from elbowsat.benchmark.tuning import Searched, tune
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.tunable import default_value
 from elbowsat.exceptions import BenchmarkError, ElbowsatError
-from elbowsat.io import remove_entries, write_json
 from elbowsat.sweep import Backend, SweepSpec, load_sweep, load_table, make_backend, run_sweep
 
 __all__ = ["SPEC_FILE", "BenchmarkResult", "run_benchmark"]

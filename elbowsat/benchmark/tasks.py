@@ -5,7 +5,7 @@ the seed, the robot and the set), so the test set never depends on the training 
 two never share a draw. A move starts and ends inside every joint limit with the spec's margin,
 moves each joint by at most ``max_step`` rad, and takes t_d drawn from the spec. Each task is
 tagged by regime before any run, from the true plant's path demand against ψ ū
-(:mod:`elbowsat.feasibility`): ``binding`` where the desired motion needs more than the bounds
+(:mod:`elbowsat.sim.feasibility`): ``binding`` where the desired motion needs more than the bounds
 give on some joint, else ``free``. With ``binding_share`` the draws are kept until each set holds
 that share of binding tasks.
 """

@@ -2,7 +2,8 @@
 
 :mod:`~elbowsat.sim.scenario` (``Scenario``, built and run), :mod:`~elbowsat.sim.schema` (its
 keys), :mod:`~elbowsat.sim.loading` (files and shipped scenarios), :mod:`~elbowsat.sim.simulation`
-(the sampled closed loop) and :mod:`~elbowsat.sim.result` (``SimulationResult``, metrics, run.npz).
+(the sampled closed loop), :mod:`~elbowsat.sim.result` (``SimulationResult``, metrics, run.npz)
+and :mod:`~elbowsat.sim.feasibility` (what the true plant needs against what its actuators give).
 """
 
 from elbowsat._version import versions

@@ -19,8 +19,8 @@ __all__ = ["FIGURE_SAMPLES", "compare_command", "draw_figures", "simulate_comman
 
 def simulate_command(args: argparse.Namespace) -> int:
     """``elbowsat simulate``: one scenario, saved in a run folder, with a summary table."""
+    from elbowsat._io import RunFolder, write_json
     from elbowsat._signals import StopOnSignal
-    from elbowsat.io import RunFolder, write_json
     from elbowsat.sim.loading import load_scenario
 
     gains = _gains_file(args)
@@ -148,9 +148,9 @@ def compare_command(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, Progress, TextColumn
     from rich.table import Table
 
+    from elbowsat._io import RunFolder
     from elbowsat._signals import StopOnSignal
     from elbowsat.compare import compare, default_controllers, parse_controllers, scenario_label
-    from elbowsat.io import RunFolder
     from elbowsat.sim.loading import load_comparison_scenario
 
     names = parse_controllers(args.controllers)

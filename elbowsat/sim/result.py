@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from elbowsat._io import atomic_write, write_json
 from elbowsat.exceptions import RunFileError
-from elbowsat.io import atomic_write, write_json
 
 __all__ = [
     "DEFAULT_SETTLE_TOLERANCE",

@@ -28,11 +28,11 @@ from elbowsat._version import versions
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.base import Controller
 from elbowsat.exceptions import ElbowsatError, FeasibilityWarning, ScenarioError, ShapeError
-from elbowsat.feasibility import Feasibility, assess
 from elbowsat.models.regressor import Regressor
 from elbowsat.models.robots import MIMIC_CHOICES, ROBOTS, Robot, load_robot
 from elbowsat.plants import Plant, build_plant
 from elbowsat.plants.factory import check_realism
+from elbowsat.sim.feasibility import Feasibility, assess
 from elbowsat.sim.result import DEFAULT_SETTLE_TOLERANCE, SimulationResult
 from elbowsat.sim.schema import TABLES, TOP, TRAJECTORY_KINDS, check_keys, check_trajectory_keys, check_type, parse_toml
 from elbowsat.sim.simulation import simulate

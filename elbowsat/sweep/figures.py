@@ -13,7 +13,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from elbowsat.io import atomic_write
+from elbowsat._io import atomic_write
 from elbowsat.sweep.spec import SweepSpec
 from elbowsat.sweep.summary import Ratio, rms_ratios
 

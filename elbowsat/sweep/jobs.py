@@ -126,7 +126,7 @@ def _run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
             raise JobTimeoutError(f"ran past the sweep's timeout of {job.timeout:g} s")
 
     try:
-        from elbowsat.io import write_json
+        from elbowsat._io import write_json
         from elbowsat.sim import Scenario
 
         scenario = Scenario.from_dict(job.scenario)

@@ -17,9 +17,9 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from elbowsat._io import remove_entries, write_json
 from elbowsat._version import versions
 from elbowsat.exceptions import SweepError
-from elbowsat.io import remove_entries, write_json
 from elbowsat.sweep.analysis import ANALYSIS_FILE
 from elbowsat.sweep.backends import Backend, DaskBackend, make_backend
 from elbowsat.sweep.jobs import Job

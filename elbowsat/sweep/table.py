@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from elbowsat._io import atomic_write, output_file
 from elbowsat.exceptions import ElbowsatWarning, SweepError
-from elbowsat.io import atomic_write, output_file
 from elbowsat.sweep.analysis import ANALYSIS_FILE
 
 __all__ = [

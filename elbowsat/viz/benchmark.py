@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from elbowsat.io import atomic_write
+from elbowsat._io import atomic_write
 
 __all__ = ["plot_ecdf", "plot_tuned_vs_defaults", "save_figure"]
 

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from elbowsat.io import atomic_write
+from elbowsat._io import atomic_write
 from elbowsat.sim.result import SimulationResult
 from elbowsat.viz.report import report_data
 

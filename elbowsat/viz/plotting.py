@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from elbowsat.io import atomic_write
+from elbowsat._io import atomic_write
 from elbowsat.sim.result import SimulationResult
 
 __all__ = [

@@ -34,8 +34,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple, overload
 
 import pinocchio as pin
 
+from elbowsat._io import output_file
 from elbowsat.exceptions import ElbowsatError, ReplayError, RunFileError
-from elbowsat.io import output_file
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.sim.result import RUN_FILE, SimulationResult, load_result
 from elbowsat.viz import meshes as mesh_files

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from elbowsat.scenario import Scenario, load_scenario
-from elbowsat.simulation import simulate
+from elbowsat.sim import Scenario, load_scenario
+from elbowsat.sim.simulation import simulate
 
 #: Samples kept per scenario (the bounds bind in both, and the elbow's recover).
 SAMPLES = {"panda_binding": 300, "planar_elbow_binding": 600}

@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from elbowsat.bench_timing import Timing, clock_overhead_ns, per_call_ns
+from elbowsat.bench.timing import Timing, clock_overhead_ns, per_call_ns
 from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
 from elbowsat.controllers.kernels import numba_available
 

@@ -103,7 +103,7 @@ def time_steps(scenario: Scenario, runs: int, overhead_ns: float, regressor: Cal
     Args:
         scenario: The scenario (its own duration).
         runs: Runs of each kind; the times pool their steps.
-        overhead_ns: The clock's own cost (:func:`~elbowsat.bench_timing.clock_overhead_ns`), taken off each time.
+        overhead_ns: The clock's own cost (:func:`~elbowsat.bench.timing.clock_overhead_ns`), taken off each time.
         regressor: Times a pass of regressor calls (ns per call); run before each run, so that the
             ratio of each run's median step to the regressor's median is taken under the same load.
     """
@@ -134,7 +134,7 @@ def time_steps(scenario: Scenario, runs: int, overhead_ns: float, regressor: Cal
 
 
 def step_table(records: Sequence[Any], fmt: Callable[..., str]) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
-    """Header and rows of the simulator step's table in :func:`elbowsat.bench.format_table`; ``fmt`` formats one."""
+    """Header and rows of the simulator step's table in :func:`~elbowsat.bench.table.format_table`; ``fmt`` formats."""
     header = ("robot", "scenario", "step median µs", "step mean µs", "update µs", "plant µs", "loop µs")
     keys = ("sim_step_us", "sim_step_mean_us", "sim_update_us", "sim_plant_us", "sim_loop_us")
     rows = [

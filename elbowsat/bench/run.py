@@ -1,4 +1,4 @@
-r"""Micro-benchmark: the controller's cost per sample against one Pinocchio regressor call.
+r"""The micro-benchmark's run: the controller's cost per sample against one Pinocchio regressor call.
 
 For each robot and scenario (its default one, where the bounds never bind, and its ``_binding``
 one, where they bind during the motion and then recover), in one process, on the states of a
@@ -15,13 +15,13 @@ short recorded run, it measures
 - two parts timed alone: the Slotine–Li Y of (8) and the model reference (16);
 - the simulator's real-time factor (simulated seconds per wall second), and its step timed sample
   by sample as the loop runs, broken down into the controller's update(), the plant's period and
-  the loop's own work (:mod:`elbowsat.bench_sim`).
+  the loop's own work (:mod:`elbowsat.bench.sim_step`).
 
 Each call is timed alone (``perf_counter_ns``, less the clock's own cost); a sample's time is the
 median over ``repeats`` passes, taken in turn with the regressor's pass so that a change of machine
 load shifts both alike. The garbage collector is paused while timing. Nothing here asserts a time.
-Run it with ``elbowsat bench`` or ``python benchmarks/bench.py``; :mod:`elbowsat.bench_scaling` adds
-generated chains of 2–30 joints.
+Run it with ``elbowsat bench`` or ``python benchmarks/bench.py``; :mod:`elbowsat.bench.table` prints
+the records, and :mod:`elbowsat.bench.scaling` adds generated chains of 2–30 joints.
 """
 
 from __future__ import annotations
@@ -30,113 +30,25 @@ import functools
 import gc
 import math
 import os
-import platform
 import statistics
-import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
-from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
-from elbowsat._version import versions
-from elbowsat.bench_sim import step_table, time_steps
+from elbowsat.bench.record import BenchmarkRecord
+from elbowsat.bench.sim_step import time_steps
 from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
 from elbowsat.controllers.kernels import KERNEL_VARIABLE
 from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.sim import Scenario, load_scenario
 from elbowsat.sim.simulation import simulate
 
-__all__ = ["DEFAULT_ROBOTS", "TARGETS", "BenchmarkRecord", "environment", "format_table", "run_benchmark"]
+__all__ = ["DEFAULT_ROBOTS", "run_benchmark"]
 
 #: Robots benchmarked by default.
 DEFAULT_ROBOTS = ("planar_elbow", "ur5", "panda")
-#: Targets on Panda (ratio to one regressor call): (scenario, regime) → bound.
-TARGETS = {("default", "update"): 3.0, ("binding", "binding"): 6.0, ("binding", "recovery"): 6.0}
-TARGETS.update({("default", "sim_step"): 12.0, ("binding", "sim_step"): 12.0})
-#: Robot on which :data:`TARGETS` are reported.
-TARGET_ROBOT = "panda"
-#: Kept for callers of the first benchmark: the former single target on update().
-TARGET_RATIO = 12.0
-
-
-class BenchmarkRecord(NamedTuple):
-    """Timings of one robot on one scenario. Times are medians per call, in µs; NaN where a regime is absent.
-
-    Attributes:
-        robot: Robot name or URDF path.
-        nv: Number of actuated joints.
-        n_params: Number ℓ of parameters of the controller's regressor.
-        regressor_us: One ``pinocchio.computeJointTorqueRegressor`` call.
-        update_us: One :meth:`AdaptiveSaturatedController.update`, over all recorded samples.
-        update_ratio: ``update_us / regressor_us``.
-        sim_real_time_factor: Simulated seconds per wall second of the scenario (median of ``sim_runs``).
-        slotine_li_us: One call of the controller's regressor Y(q, q̇, ω, ω̇) of (8).
-        model_reference_us: One ``ModelReference.derivative`` (η̇ of (16)).
-        samples: Number of recorded states.
-        saturated_fraction: Fraction of samples in which a bound binds (δ ≠ 0).
-        sim_seconds: Simulated time of each real-time-factor run, in s.
-        scenario: ``"default"`` or ``"binding"`` (the robot's ``<robot>_binding`` scenario).
-        kernel: ``"numba"`` or ``"numpy"`` (:mod:`elbowsat.controllers.kernels`).
-        full_path_fraction: Fraction of samples on the full path (model reference (16) and loop solve).
-        shortcut_us: update() on the samples that take the shortcut.
-        binding_us: update() on the samples where a bound binds.
-        recovery_us: update() after the first binding, on the samples where no bound binds.
-        pinocchio_us: Pinocchio's calls in one sample of the path broken down (2 regressors; + D0⁻¹, C0).
-        loop_solve_us: The fixed point of the loop (24)–(26)–(15)–(16), compiled kernel only.
-        implicit_step_us: The implicit step of (16), (27) and (28), compiled kernel only.
-        rest_us: The rest of update(): Python, checks, Y of (8) from the two calls, the maps of (16).
-        breakdown_path: ``"full"`` (the full-path samples) or ``"shortcut"``: the path broken down.
-        sim_step_us: One step of the simulator (controller, plant, loop), the median over the steps of
-            ``sim_runs`` runs of ``sim_seconds``, each timed as the loop runs (:mod:`elbowsat.bench_sim`).
-        sim_step_mean_us: The mean of those steps (``dt / sim_real_time_factor`` up to the timing's own cost).
-        sim_update_us: Median of the controller's update() inside the simulator.
-        sim_plant_us: Median of the plant's period (``plant.step``: actuators and RK4).
-        sim_loop_us: Median of the loop's own work (a step less its update() and plant.step).
-        sim_step_ratio: The step's median over a regressor call timed alongside each run (the median
-            over the runs): the figure of the ≤ 12× target, steadier than ``sim_step_us / regressor_us``
-            on a loaded machine.
-    """
-
-    robot: str
-    nv: int
-    n_params: int
-    regressor_us: float
-    update_us: float
-    update_ratio: float
-    sim_real_time_factor: float
-    slotine_li_us: float
-    model_reference_us: float
-    samples: int
-    saturated_fraction: float
-    sim_seconds: float
-    scenario: str = "default"
-    kernel: str = "numba"
-    full_path_fraction: float = math.nan
-    shortcut_us: float = math.nan
-    binding_us: float = math.nan
-    recovery_us: float = math.nan
-    pinocchio_us: float = math.nan
-    loop_solve_us: float = math.nan
-    implicit_step_us: float = math.nan
-    rest_us: float = math.nan
-    breakdown_path: str = "shortcut"
-    sim_step_us: float = math.nan
-    sim_step_mean_us: float = math.nan
-    sim_update_us: float = math.nan
-    sim_plant_us: float = math.nan
-    sim_loop_us: float = math.nan
-    sim_step_ratio: float = math.nan
-
-    def ratio(self, regime: str) -> float:
-        """``<regime>_us / regressor_us``; ``regime`` is update, shortcut, binding, recovery or sim_step.
-
-        For ``sim_step`` it is :attr:`sim_step_ratio`, where measured (each run against its own regressor pass).
-        """
-        if regime == "sim_step" and math.isfinite(self.sim_step_ratio):
-            return self.sim_step_ratio
-        return float(getattr(self, f"{regime}_us")) / self.regressor_us
 
 
 def run_benchmark(
@@ -220,7 +132,7 @@ def _bench_robot(
     kernel: str | None,
 ) -> BenchmarkRecord:
     """All the figures of one robot on one scenario."""
-    from elbowsat.bench_timing import Timing, clock_overhead_ns, kernel_breakdown, per_call_ns, replay_paths
+    from elbowsat.bench.timing import Timing, clock_overhead_ns, kernel_breakdown, per_call_ns, replay_paths
 
     kind = "binding" if binding else "default"
     say(f"{name}: recording {record_seconds:g} s of its {kind} scenario")
@@ -334,85 +246,3 @@ def _real_time_factor(name: str, sim_seconds: float, runs: int, binding: bool = 
     scenario = _scenario(name, sim_seconds, binding)
     gc.collect()
     return statistics.median(float(scenario.run().meta["real_time_factor"]) for _ in range(runs))
-
-
-def environment() -> dict[str, Any]:
-    """Versions and machine of the benchmark, for its JSON output."""
-    return {
-        **versions(),
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-        "processor": platform.processor() or platform.machine(),
-        "clock": "time.perf_counter_ns per call, less its own cost",
-        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }
-
-
-def _fmt(value: float, digits: int = 2, suffix: str = "") -> str:
-    return "–" if not math.isfinite(value) else f"{value:.{digits}f}{suffix}"
-
-
-def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
-    widths = [max(len(row[i]) for row in (header, *rows)) for i in range(len(header))]
-
-    def line(cells: Sequence[str]) -> str:
-        padded = (c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths, strict=True)))
-        return "  ".join(padded)
-
-    return [line(header), "  ".join("-" * w for w in widths), *(line(row) for row in rows)]
-
-
-def format_table(records: Sequence[BenchmarkRecord]) -> str:
-    """Two plain-text tables of ``records`` (ratios; breakdown) and a line per Panda target.
-
-    Args:
-        records: Output of :func:`run_benchmark`.
-
-    Returns:
-        The tables, lines joined by newlines (no trailing newline).
-    """
-    header: tuple[str, ...] = ("robot", "scenario", "nv", "ℓ", "regressor µs", "update µs", "update", "shortcut")
-    header += ("binding", "recovery", "full path %", "Y µs", "(16) µs", "sim RTF", "sim step")
-    rows = [
-        (
-            r.robot,
-            r.scenario,
-            str(r.nv),
-            str(r.n_params),
-            _fmt(r.regressor_us),
-            _fmt(r.update_us),
-            *(_fmt(r.ratio(regime), 1, "×") for regime in ("update", "shortcut", "binding", "recovery")),
-            _fmt(100 * r.full_path_fraction, 0),
-            _fmt(r.slotine_li_us),
-            _fmt(r.model_reference_us),
-            _fmt(r.sim_real_time_factor, 1),
-            _fmt(r.ratio("sim_step"), 1, "×"),
-        )
-        for r in records
-    ]
-    lines = [f"kernel: {records[0].kernel if records else '?'}", *_table(header, rows), ""]
-    parts = ("pinocchio_us", "loop_solve_us", "implicit_step_us", "rest_us")
-    header2 = ("robot", "scenario", "path", "Pinocchio µs", "loop solve µs", "implicit step µs", "rest µs")
-    rows2 = [(r.robot, r.scenario, r.breakdown_path, *(_fmt(getattr(r, key)) for key in parts)) for r in records]
-    lines += ["One sample broken down, in µs (the full-path samples where there are some; compiled kernel only):"]
-    lines += _table(header2, rows2)
-    lines += ["", "The simulator step, in µs (medians, but the mean step; ratios to the regressor):"]
-    lines += _table(*step_table(records, _fmt))
-    lines += [
-        "Medians per call. regressor: pinocchio.computeJointTorqueRegressor; update: the controller's update(),",
-        "as a ratio to it over all samples, on the shortcut, where a bound binds, and after the first binding",
-        "where none binds (recovery); full path %: samples that solve (16) and the loop; Y: the Slotine–Li",
-        "regressor (8); (16): the model reference alone; sim RTF: simulated s per wall s of the scenario;",
-        "sim step: one simulator step (controller, plant, loop), the median of the steps as a ratio to the",
-        "regressor call timed alongside each run; plant: plant.step (actuators and RK4); loop: the step less",
-        "its update() and plant.step.",
-    ]
-    for r in records:
-        for (scenario, regime), bound in TARGETS.items():
-            if r.robot == TARGET_ROBOT and r.scenario == scenario:
-                ratio = r.ratio(regime)
-                verdict = "met" if ratio <= bound else "not met"
-                lines.append(
-                    f"target {regime} ≤ {bound:g}× regressor on {TARGET_ROBOT} ({scenario}): {verdict} ({ratio:.1f}×)"
-                )
-    return "\n".join(lines)
