@@ -9,7 +9,8 @@
     result = run_sweep(spec, "runs/my-sweep", workers=2)          # or scheduler="tcp://host:8786"
     rows = load_table(result.directory)                           # one dict per job
 
-The modules: :mod:`~elbowsat.sweep.spec` (the file and its jobs), :mod:`~elbowsat.sweep.draws`
+The modules: :mod:`~elbowsat.sweep.loading` (the file, read and checked),
+:mod:`~elbowsat.sweep.spec` (the validated sweep and its jobs), :mod:`~elbowsat.sweep.draws`
 (the ``[random]`` distributions), :mod:`~elbowsat.sweep.cases` (keys varied together),
 :mod:`~elbowsat.sweep.analysis` (a per-job function of the run), :mod:`~elbowsat.sweep.jobs`
 (one job in a worker),
@@ -22,8 +23,9 @@ from elbowsat.sweep.analysis import load_analysis
 from elbowsat.sweep.backends import Backend, DaskBackend, ProcessPoolBackend, make_backend
 from elbowsat.sweep.draws import DISTRIBUTIONS
 from elbowsat.sweep.jobs import Job, JobOutcome, run_job
+from elbowsat.sweep.loading import load_sweep
 from elbowsat.sweep.run import SweepResult, run_sweep
-from elbowsat.sweep.spec import SweepSpec, load_sweep
+from elbowsat.sweep.spec import SweepSpec
 from elbowsat.sweep.summary import rms_ratios
 from elbowsat.sweep.table import load_table, table_columns
 

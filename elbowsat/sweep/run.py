@@ -23,7 +23,8 @@ from elbowsat.exceptions import SweepError
 from elbowsat.sweep.analysis import ANALYSIS_FILE
 from elbowsat.sweep.backends import Backend, DaskBackend, make_backend
 from elbowsat.sweep.jobs import Job
-from elbowsat.sweep.spec import SweepSpec, load_sweep
+from elbowsat.sweep.loading import load_sweep
+from elbowsat.sweep.spec import SweepSpec
 from elbowsat.sweep.table import ERRORS_FILE, RESULTS_FILE, ResultTable, table_columns
 
 __all__ = ["SPEC_FILE", "SUMMARY_FILE", "SweepResult", "run_sweep"]

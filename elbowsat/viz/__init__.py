@@ -3,7 +3,9 @@
 ``import elbowsat.viz`` imports none of meshcat or matplotlib: each submodule imports them when
 it draws. :mod:`~elbowsat.viz.replay` replays runs live or as a report page
 (:mod:`~elbowsat.viz.page`, whose plots come from :mod:`~elbowsat.viz.report`);
-:mod:`~elbowsat.viz.scene` draws the robots; :mod:`~elbowsat.viz.server` is meshcat's server on
-the loopback; :mod:`~elbowsat.viz.meshes` resolves a URDF's ``package://`` meshes; and
-:mod:`~elbowsat.viz.plotting` draws Figs 2–6 with matplotlib.
+:mod:`~elbowsat.viz.runs` finds the runs, their robots and meshes; :mod:`~elbowsat.viz.scene` lays
+out, animates and frames the robots, which :mod:`~elbowsat.viz.shapes` draws;
+:mod:`~elbowsat.viz.server` is meshcat's server on the loopback; :mod:`~elbowsat.viz.meshes`
+resolves a URDF's ``package://`` meshes; and :mod:`~elbowsat.viz.plotting` draws Figs 2–6 with
+matplotlib.
 """

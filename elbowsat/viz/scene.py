@@ -1,16 +1,16 @@
-"""The meshcat scene of a replay: robots at q, ghosts at q_d, desired paths, labels and camera.
+"""The meshcat scene of a replay: robots at q and ghosts at q_d, laid out, animated and framed.
 
 :func:`make_actor` turns a run into the placements of its robot's body parts at the key frames;
 :func:`draw` loads the robots into a meshcat visualizer (a live server's, or a recorder's for the
-page) and sets the animation and the camera. Key frames are the samples nearest to every
-1/fps s of run time, thinned where the motion is straight enough that three.js's linear
-interpolation between the remaining keys stays within :data:`KEY_TOLERANCE` of the run
-(:func:`key_samples`). meshcat is imported only inside the functions that draw.
+page), sets the animation and the camera. What each robot, ghost, path and label is drawn with
+(meshes or simple shapes, materials, colours) is :mod:`~elbowsat.viz.shapes`. Key frames are the
+samples nearest to every 1/fps s of run time, thinned where the motion is straight enough that
+three.js's linear interpolation between the remaining keys stays within :data:`KEY_TOLERANCE` of
+the run (:func:`key_samples`). meshcat is imported only inside the functions that draw.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -23,8 +23,9 @@ from numpy.typing import NDArray
 from elbowsat.exceptions import ReplayError
 from elbowsat.models.robots import Robot
 from elbowsat.sim.result import SimulationResult
+from elbowsat.viz.shapes import RADIUS_PER_REACH, draw_body, draw_ghost, draw_label, draw_path, label_width
 
-__all__ = ["FPS", "KEY_TOLERANCE", "Actor", "draw", "key_samples", "make_actor", "node_name"]
+__all__ = ["FPS", "KEY_TOLERANCE", "Actor", "View", "draw", "key_samples", "make_actor"]
 
 #: Key frames per second of run time at most: the decimation of the animation.
 FPS = 30.0
@@ -34,12 +35,6 @@ KEY_TOLERANCE = 1e-3
 #: meshcat's default camera: vertical field of view in rad, and the aspect ratio assumed to frame.
 _FOV = math.radians(75.0)
 _ASPECT = 1.0  # the report page gives the 3D view about a square; a wider live window only adds margin
-#: Colours (0xRRGGBB) and opacity of the drawings.
-_GHOST_COLOR, _GHOST_OPACITY = 0x2EB85C, 0.35
-_SKELETON_COLOR = 0xE08A1E
-_PATH_COLOR = 0x1C7A3E
-#: Radius of the simple shapes (ghost, skeleton) as a fraction of the arm's reach.
-_RADIUS_PER_REACH = 0.025
 
 
 # --- motion ------------------------------------------------------------------------------------
@@ -81,7 +76,7 @@ class Actor:
     @property
     def radius(self) -> float:
         """Radius of the simple shapes in m, from the arm's reach."""
-        return _RADIUS_PER_REACH * _reach(self.robot)
+        return RADIUS_PER_REACH * _reach(self.robot)
 
 
 def make_actor(
@@ -202,7 +197,7 @@ def _swept_box(
     meshes: bool,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Corners of the box around the robot, its ghost and the desired path over the run, in m."""
-    radius = _RADIUS_PER_REACH * _reach(robot)
+    radius = RADIUS_PER_REACH * _reach(robot)
     poses = np.unique(np.linspace(0, len(body) - 1, min(len(body), 60)).astype(int))  # enough to bound the motion
     points = [tip_d, ghost[poses, :, :3, 3].reshape(-1, 3), np.zeros((1, 3))]
     if meshes:
@@ -222,7 +217,7 @@ def _swept_box(
 
 
 @dataclass(frozen=True)
-class _View:
+class View:
     """Where the robots stand and where the camera looks from.
 
     Attributes:
@@ -236,7 +231,7 @@ class _View:
     offsets: NDArray[np.float64]
 
 
-def _layout(actors: list[Actor]) -> _View:
+def _layout(actors: list[Actor]) -> View:
     """Look across the thinnest horizontal side of the motion; line the robots up along the other.
 
     Up to three robots stand in one row. More stand in rows stacked one above the other (two rows
@@ -251,7 +246,7 @@ def _layout(actors: list[Actor]) -> _View:
     else:  # seen from +x: y to the right
         right, back = np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])
     if len(actors) == 1:  # a single robot stays where its URDF puts it
-        return _View(right=right, back=back, offsets=np.zeros((1, 3)))
+        return View(right=right, back=back, offsets=np.zeros((1, 3)))
     n = len(actors)
     rows = 1 if n <= 3 else math.ceil(math.sqrt(n / 2))
     columns = math.ceil(n / rows)
@@ -263,7 +258,7 @@ def _layout(actors: list[Actor]) -> _View:
         in_row = min(columns, n - row * columns)
         across = right * ((column - (in_row - 1) / 2) * spacing - middle)
         offsets.append(across + np.array([0.0, 0.0, (rows - 1 - row) * rise]))
-    return _View(right=right, back=back, offsets=np.array(offsets))
+    return View(right=right, back=back, offsets=np.array(offsets))
 
 
 def draw(visualizer: Any, actors: list[Actor], *, fps: float, speed: float, loop: bool) -> None:
@@ -280,11 +275,11 @@ def draw(visualizer: Any, actors: list[Actor], *, fps: float, speed: float, loop
         tip_d = np.tile(np.eye(4), (len(actor.keys), 1, 1, 1))  # (K, 1, 4, 4)
         tip_d[:, 0, :3, 3] = actor.tip_d
         tracks = [
-            (_draw_body(visualizer, actor), actor.body, actor.scales),
-            (_draw_skeleton(root["ghost"], actor, _material(_GHOST_COLOR, _GHOST_OPACITY)), actor.ghost, None),
-            (_draw_path(root, actor), tip_d, None),
+            (draw_body(visualizer, actor), actor.body, actor.scales),
+            (draw_ghost(root["ghost"], actor), actor.ghost, None),
+            (draw_path(root, actor), tip_d, None),
         ]
-        _draw_label(root, actor, view)
+        draw_label(root, actor, view)
         for names, placements, scales in tracks:
             for n, name in enumerate(names):  # the pose at t = 0, and the scale the animation keeps
                 scale = np.ones(3) if scales is None else scales[n]
@@ -304,87 +299,14 @@ def _keyframe(animation: Any, visualizer: Any, key: float, names: list[str], pla
         frame[name].set_transform(placement)
 
 
-def _draw_body(visualizer: Any, actor: Actor) -> list[str]:
-    """Load the robot's meshes with Pinocchio's meshcat loader, or simple shapes; return the nodes to move."""
-    if not actor.meshes:
-        return _draw_skeleton(visualizer[actor.node]["robot"], actor, _material(_SKELETON_COLOR), tip=True)
-    from pinocchio.visualize import MeshcatVisualizer
-
-    loader = MeshcatVisualizer(actor.robot.model, None, actor.geometry)
-    loader.initViewer(viewer=visualizer)
-    loader.loadViewerModel(rootNodeName=f"{actor.node}/robot")  # nodes "<root>/visuals/<geometry name>"
-    return [loader.getViewerNodeName(geometry, pin.GeometryType.VISUAL) for geometry in actor.geometry.geometryObjects]
-
-
-def _draw_skeleton(node: Any, actor: Actor, material: Any, *, tip: bool = False) -> list[str]:
-    """Spheres at the joints and cylinders between them; return the joint nodes to move, in joint order."""
-    import meshcat.geometry as mg
-
-    model, radius = actor.robot.model, actor.radius
-    names = [node_name(str(model.names[j])) for j in range(model.njoints)]
-    for j in range(1, model.njoints):
-        node[names[j]]["joint"].set_object(mg.Sphere(radius), material)
-        parent = node if model.parents[j] == 0 else node[names[model.parents[j]]]
-        _segment(parent[f"to_{names[j]}"], model.jointPlacements[j].translation, radius, material)
-    if tip and actor.robot.tip_frame is not None:
-        frame = model.frames[model.getFrameId(actor.robot.tip_frame)]
-        parent = node if frame.parentJoint == 0 else node[names[frame.parentJoint]]
-        _segment(parent["to_tip"], frame.placement.translation, radius, material)
-        parent["tip"].set_transform(frame.placement.homogeneous)
-        parent["tip"].set_object(mg.Sphere(1.3 * radius), material)
-    prefix = "/".join(node.path.entries[1:])  # relative to the visualizer's own "/meshcat"
-    return [f"{prefix}/{names[j]}" for j in range(1, model.njoints)]
-
-
-def _segment(node: Any, vector: NDArray[np.float64], radius: float, material: Any) -> None:
-    """A cylinder from the node's origin to ``vector`` (in m); nothing if the two coincide."""
-    import meshcat.geometry as mg
-
-    length = float(np.linalg.norm(vector))
-    if length < 1e-6:
-        return
-    rotation = pin.Quaternion.FromTwoVectors(np.array([0.0, 1.0, 0.0]), vector / length).toRotationMatrix()
-    node.set_transform(pin.SE3(rotation, vector / 2).homogeneous)  # three.js cylinders lie along y
-    node.set_object(mg.Cylinder(length, 0.6 * radius), material)
-
-
-def _draw_path(root: Any, actor: Actor) -> list[str]:
-    """The desired end-effector path and a marker at the desired tip; return the marker's node."""
-    import meshcat.geometry as mg
-
-    points = mg.PointsGeometry(actor.tip_d.T.astype(np.float32))
-    root["desired_path"].set_object(mg.Line(points, mg.LineBasicMaterial(color=_PATH_COLOR)))
-    root["desired_tip"].set_object(mg.Sphere(1.4 * actor.radius), _material(_GHOST_COLOR, 0.7))
-    return [f"{actor.node}/desired_tip"]
-
-
-def _draw_label(root: Any, actor: Actor, view: _View) -> None:
-    """The actor's label, on a plane above it that faces the camera."""
-    import meshcat.geometry as mg
-
-    width = _label_width(actor, view)
-    text = mg.GenericTexture({"type": "_text", "text": actor.label, "font_size": 40, "font_face": "sans-serif"})
-    up = np.array([0.0, 0.0, 1.0])
-    rotation = np.column_stack([np.cross(up, view.back), up, view.back])  # the plane's normal is `back`
-    centre = (actor.lower + actor.upper) / 2
-    centre[2] = actor.upper[2] + 0.05 * width
-    root["label"].set_transform(pin.SE3(rotation, centre).homogeneous)
-    root["label"].set_object(_plane_type()(width, width), mg.MeshBasicMaterial(map=text, transparent=True))
-
-
-def _label_width(actor: Actor, view: _View) -> float:
-    """Side of the square plane that carries the label, in m (the text is a band across its middle)."""
-    return max(0.6 * float((actor.upper - actor.lower) @ view.right), 0.3 * actor.radius / _RADIUS_PER_REACH)
-
-
-def _frame_camera(visualizer: Any, actors: list[Actor], view: _View) -> None:
+def _frame_camera(visualizer: Any, actors: list[Actor], view: View) -> None:
     """Aim meshcat's camera at the middle of the scene, from just far enough to see all of it.
 
     Each corner c of the scene's box, relative to its centre, must fit in the field of view:
     with c_x, c_y across and up the image and c_z towards the camera, the distance D must satisfy
     D ≥ c_z + max(|c_x| / (a tan(φ/2)), |c_y| / tan(φ/2)), for the field of view φ and aspect a.
     """
-    labels = [np.array([0.0, 0.0, 0.25 * _label_width(a, view)]) for a in actors]  # text above each robot
+    labels = [np.array([0.0, 0.0, 0.25 * label_width(a, view)]) for a in actors]  # text above each robot
     corners = np.concatenate(
         [offset + _corners(a.lower, a.upper + top) for a, offset, top in zip(actors, view.offsets, labels, strict=True)]
     )
@@ -412,40 +334,13 @@ def _frame_camera(visualizer: Any, actors: list[Actor], view: _View) -> None:
 # --- helpers -----------------------------------------------------------------------------------
 
 
-def _material(color: int, opacity: float = 1.0) -> Any:
-    import meshcat.geometry as mg
-
-    return mg.MeshLambertMaterial(color=color, opacity=opacity, transparent=opacity < 1.0)
-
-
 def _translation(offset: NDArray[np.float64]) -> NDArray[np.float64]:
     matrix = np.eye(4)
     matrix[:3, 3] = offset
     return matrix
 
 
-def node_name(name: str) -> str:
-    """A label made safe as a meshcat path element (no "/")."""
-    return name.replace("/", "_") or "_"
-
-
 def _corners(lower: NDArray[np.float64], upper: NDArray[np.float64]) -> NDArray[np.float64]:
     """The 8 corners of the box from ``lower`` to ``upper``, shape (8, 3)."""
     pick = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], dtype=bool)
     return np.where(pick, upper, lower)
-
-
-@functools.cache
-def _plane_type() -> type:
-    """A three.js plane geometry in its x–y plane (meshcat 0.3 ships none)."""
-    import meshcat.geometry as mg
-
-    class Plane(mg.Geometry):
-        def __init__(self, width: float, height: float) -> None:
-            super().__init__()
-            self.width, self.height = width, height
-
-        def lower(self, object_data: Any) -> dict[str, Any]:
-            return {"uuid": self.uuid, "type": "PlaneGeometry", "width": self.width, "height": self.height}
-
-    return Plane
