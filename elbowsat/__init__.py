@@ -14,6 +14,8 @@ from elbowsat.controllers import (
     ControllerState,
     LiteralAdaptiveSaturatedController,
 )
+from elbowsat.controllers.adaptive.model_reference import ModelReference, lemma1_gain, lemma1_gain_printed
+from elbowsat.controllers.adaptive.saturation import saturate
 from elbowsat.exceptions import (
     ElbowsatError,
     ElbowsatWarning,
@@ -32,13 +34,11 @@ from elbowsat.exceptions import (
     TrajectoryError,
     UnknownRobotError,
 )
-from elbowsat.model_reference import ModelReference, lemma1_gain, lemma1_gain_printed
 from elbowsat.models.base_parameters import BaseParameters, base_parameters
 from elbowsat.models.dynamics import Dynamics
 from elbowsat.models.regressor import ElbowPaperRegressor, Regressor, SlotineLiRegressor, make_regressor
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.plants.pinocchio import PinocchioPlant
-from elbowsat.saturation import saturate
 from elbowsat.sim import Scenario, default_scenario, load_scenario
 from elbowsat.sim.result import SimulationResult, load_result
 from elbowsat.sim.simulation import simulate

@@ -20,7 +20,7 @@ from elbowsat.controllers import CONTROLLERS
 PACKAGE = Path(elbowsat.__file__).resolve().parent
 ROOT = Path(__file__).resolve().parent.parent
 MODULES = sorted(PACKAGE.rglob("*.py"))
-CONTROLLER_MODULES = sorted((PACKAGE / "controllers").glob("*.py"))
+CONTROLLER_MODULES = sorted((PACKAGE / "controllers").rglob("*.py"))
 #: An equation number of the paper, e.g. "(15)" or "eqs (4)–(28)".
 EQUATION = re.compile(r"\((\d{1,2})\)")
 
@@ -70,7 +70,7 @@ def test_all_of_every_module_names_what_it_defines():
             assert hasattr(module, name), f"{module_name}.__all__ names {name!r}, which does not exist"
 
 
-#: Top-level modules that moved into a subpackage (issue 23 removed their re-export shims).
+#: Modules that moved into a subpackage (issue 23 removed their re-export shims).
 REMOVED = (
     "elbowsat.base_parameters",
     "elbowsat.bench_scaling",
@@ -81,14 +81,21 @@ REMOVED = (
     "elbowsat.feasibility",
     "elbowsat.inertial",
     "elbowsat.io",
+    "elbowsat.model_reference",
     "elbowsat.plant",
     "elbowsat.plotting",
     "elbowsat.regressor",
     "elbowsat.replay",
     "elbowsat.result",
     "elbowsat.robots",
+    "elbowsat.saturation",
     "elbowsat.scenario",
     "elbowsat.simulation",
+    "elbowsat.controllers.adaptive_saturated",
+    "elbowsat.controllers.compiled_sample",
+    "elbowsat.controllers.literal",
+    "elbowsat.controllers.sample_kernel",
+    "elbowsat.controllers.sliding",
 )
 
 
@@ -179,7 +186,7 @@ def test_py_typed_marker():
 def _public_objects():
     """Every public class and function of the controllers package, with its module."""
     for path in CONTROLLER_MODULES:
-        name = f"elbowsat.controllers.{path.stem}" if path.stem != "__init__" else "elbowsat.controllers"
+        name = ".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts).removesuffix(".__init__")
         module = __import__(name, fromlist=["_"])
         for attribute in getattr(module, "__all__", ()):
             obj = getattr(module, attribute)

@@ -3,6 +3,9 @@
 ``tests/data/kernel_reference.npz`` holds the inputs and torques of the first samples of
 ``panda_binding`` and ``planar_elbow_binding`` recorded on commit 60459e4, before the kernel
 (``tests/data/record_kernel_fixture.py`` says how). The bounds bind in both.
+Every comparison of the two kernels, and of either with the recording, holds each quantity within
+:data:`~elbowsat.controllers.adaptive.kernel.AGREEMENT` (1e-10) of its scale, 1 + its largest
+magnitude at that sample, as the kernel's docstring states.
 The first test that builds a numba controller compiles the kernel (or loads numba's cache).
 """
 
@@ -17,8 +20,10 @@ import pytest
 from conftest import recorded_gains
 
 import elbowsat
-from elbowsat.controllers import AdaptiveSaturatedGains, adaptive_saturated
-from elbowsat.controllers.adaptive_saturated import REST_TOLERANCE, AdaptiveSaturatedController, back_at_rest
+from elbowsat.controllers import AdaptiveSaturatedController, AdaptiveSaturatedGains
+from elbowsat.controllers.adaptive import law
+from elbowsat.controllers.adaptive.constants import REST_TOLERANCE, LawConstants
+from elbowsat.controllers.adaptive.loop import back_at_rest
 from elbowsat.controllers.kernels import KERNEL_VARIABLE, resolve_kernel
 from elbowsat.exceptions import KernelError, MissingExtraError, NonFiniteError
 from elbowsat.sim import Scenario, load_scenario
@@ -26,15 +31,24 @@ from elbowsat.sim.simulation import simulate
 
 pytest.importorskip("numba")
 
+from elbowsat.controllers.adaptive.compiled import pack  # imports numba
+from elbowsat.controllers.adaptive.kernel import AGREEMENT, unpack
+
 FIXTURE = Path(__file__).parent / "data" / "kernel_reference.npz"
 KEYS = ("q", "v", "q_d", "v_d", "a_d")
-#: In one process, the two kernels' torques agree within this fraction of the run's largest torque.
-RTOL = 1e-12
-#: Torques agree with the recording within this fraction of its largest torque. The recording was
-#: made by another NumPy and Pinocchio build, whose roundings θ̂ and η integrate over the replay:
-#: up to 7e-14 measured (numpy 2.3 and 2.4, pin 3.9 and 4.1, both kernels). The bound is the loop
-#: solve's own relative tolerance (``_TOLERANCE`` of adaptive_saturated.py), 1000 times above that.
-RTOL_RECORDED = 1e-10
+# AGREEMENT (1e-10): the two kernels, and each with the recording (made by another NumPy and
+# Pinocchio build, whose roundings θ̂ and η integrate over the replay), agree within this fraction of
+# each quantity's scale. Measured at most 6e-13 on the replays and 2e-12 on the random states (numpy
+# 2.3 and 2.4, pin 3.9 and 4.1); the bound is the loop solve's own relative tolerance.
+#: The shortcut after the return to rest changes the torque by less than this fraction of the run's largest.
+REST_RTOL = 1e-12
+
+
+def assert_agree(got, expected, err_msg: str = "") -> None:
+    """|got − expected| ≤ AGREEMENT (1 + max |expected|), entry by entry (one sample's vector or scalar)."""
+    expected = np.atleast_1d(np.asarray(expected, dtype=float))
+    scale = 1.0 + (np.abs(expected).max() if expected.size else 0.0)
+    np.testing.assert_allclose(np.atleast_1d(got), expected, rtol=0.0, atol=AGREEMENT * scale, err_msg=err_msg)
 
 
 def _controller(name: str, kernel: str) -> AdaptiveSaturatedController:
@@ -84,18 +98,16 @@ def test_torques_match_the_recorded_run(reference, replays, name, kernel):
     expected = reference[name]["u"]
     u, states = replays[(name, kernel)]
     assert any(np.any(s.delta != 0) for s in states), "the bounds must bind in the fixture"
-    np.testing.assert_allclose(u, expected, rtol=RTOL_RECORDED, atol=RTOL_RECORDED * np.abs(expected).max())
+    for k, (got, want) in enumerate(zip(u, expected, strict=True)):
+        assert_agree(got, want, err_msg=f"sample {k}")
 
 
 @pytest.mark.parametrize("name", ["panda_binding", "planar_elbow_binding"])
 def test_kernels_agree_on_the_whole_state(replays, name):
     (_, numpy_states), (_, numba_states) = replays[(name, "numpy")], replays[(name, "numba")]
-    for a, b in zip(numpy_states, numba_states, strict=True):
-        for field in ("u", "v", "delta", "eta", "theta_hat"):
-            x, y = getattr(a, field), getattr(b, field)
-            np.testing.assert_allclose(y, x, rtol=1e-9, atol=1e-12 * (1.0 + np.abs(x).max()), err_msg=field)
-        assert b.Phi == pytest.approx(a.Phi, rel=1e-8, abs=1e-12)
-        assert b.zeta_hat == pytest.approx(a.zeta_hat, rel=1e-8, abs=1e-15)
+    for k, (a, b) in enumerate(zip(numpy_states, numba_states, strict=True)):
+        for field in ("u", "v", "delta", "eta", "theta_hat", "Phi", "zeta_hat"):
+            assert_agree(getattr(b, field), getattr(a, field), err_msg=f"{field} at sample {k}")
 
 
 def _random_inputs(rng: np.random.Generator, nq: int, nv: int, scale: float) -> tuple[np.ndarray, ...]:
@@ -118,11 +130,11 @@ def test_kernels_agree_on_random_states_and_keep_the_state_on_failure(robot):
             c.reset()
             if warm_up is not None:  # leave the shortcut: a sample where the bounds bind
                 c.update(*warm_up[:4], 1e3 * np.ones(model.nv))
-            before = (c.eta.copy(), c.theta_hat.copy(), c.zeta_hat, c.state, c._reference_at_rest)
+            before = (c.eta.copy(), c.theta_hat.copy(), c.zeta_hat, c.state, c.reference_at_rest)
             try:
                 u = c.update(*args)
             except NonFiniteError:
-                after = (c.eta, c.theta_hat, c.zeta_hat, c.state, c._reference_at_rest)
+                after = (c.eta, c.theta_hat, c.zeta_hat, c.state, c.reference_at_rest)
                 np.testing.assert_array_equal(after[0], before[0])
                 np.testing.assert_array_equal(after[1], before[1])
                 assert after[2] == before[2] and after[4] == before[4]
@@ -137,8 +149,7 @@ def test_kernels_agree_on_random_states_and_keep_the_state_on_failure(robot):
             outcomes["raised"] += 1
             continue
         outcomes["finite"] += 1
-        limit = pair[0].torque_limit
-        np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-9 * limit.max())
+        assert_agree(b, a, err_msg=f"trial {trial}")
     assert outcomes["finite"] > 20
 
 
@@ -181,7 +192,7 @@ def test_the_reference_returns_to_rest_and_the_torque_does_not_change(monkeypatc
         u, at_rest = [], []
         for k in range(len(inputs["q"])):
             u.append(c.update(*(inputs[key][k] for key in KEYS)))
-            at_rest.append(c._reference_at_rest)
+            at_rest.append(c.reference_at_rest)
         runs[kernel] = (np.array(u), np.array(at_rest))
     for _, at_rest in runs.values():
         first_free = int(np.argmin(at_rest))  # the first binding leaves the rest
@@ -189,12 +200,14 @@ def test_the_reference_returns_to_rest_and_the_torque_does_not_change(monkeypatc
         back = first_free + int(np.argmax(at_rest[first_free:]))
         assert at_rest[back:].all()
     np.testing.assert_array_equal(runs["numpy"][1], runs["numba"][1])
-    monkeypatch.setattr(adaptive_saturated, "back_at_rest", lambda *args: False)  # never back: today's law
+    monkeypatch.setattr(law, "back_at_rest", lambda *args: False)  # never back: the law without the shortcut
     never = _controller("planar_elbow_binding", "numpy")
     u_never = np.array([never.update(*(inputs[key][k] for key in KEYS)) for k in range(len(inputs["q"]))])
-    assert not never._reference_at_rest
-    for u, _ in runs.values():
-        np.testing.assert_allclose(u, u_never, rtol=RTOL, atol=RTOL * np.abs(u_never).max())
+    assert not never.reference_at_rest
+    u_rest = runs["numpy"][0]
+    np.testing.assert_allclose(u_rest, u_never, rtol=0.0, atol=REST_RTOL * np.abs(u_never).max())
+    for k in range(len(u_never)):  # and the compiled shortcut is the numpy one
+        assert_agree(runs["numba"][0][k], u_rest[k], err_msg=f"sample {k}")
 
 
 def test_back_at_rest_is_the_stated_rule():
@@ -216,7 +229,7 @@ def test_continuous_joints_through_the_kernel(continuous_elbow_urdf):
         q, q_d = pin.randomConfiguration(robot.model), pin.randomConfiguration(robot.model)
         v, v_d, a_d = (rng.uniform(-3, 3, 2) for _ in range(3))
         u_a, u_b = (c.update(q, v, q_d, v_d, a_d) for c in pair)
-        np.testing.assert_allclose(u_b, u_a, rtol=1e-9, atol=1e-9)
+        assert_agree(u_b, u_a)
 
 
 def test_kernel_selection(monkeypatch, elbow):
@@ -257,7 +270,8 @@ def test_the_paper_regressor_through_the_kernel(reference):
     ]
     (u_a, states), (u_b, _) = (_replay(c, inputs) for c in pair)
     assert any(np.any(s.delta != 0) for s in states)
-    np.testing.assert_allclose(u_b, u_a, rtol=RTOL, atol=RTOL * np.abs(u_a).max())
+    for k in range(len(u_a)):
+        assert_agree(u_b[k], u_a[k], err_msg=f"sample {k}")
 
 
 def test_inputs_of_any_form_reach_the_kernel(elbow):
@@ -271,6 +285,39 @@ def test_inputs_of_any_form_reach_the_kernel(elbow):
         (grid[:, 0][:2], grid[:, 1][:2], readonly, np.zeros(2, dtype=np.float32), np.array([1, 2])),
     ):
         u = [c.update(*args) for c in pair]
-        np.testing.assert_allclose(u[1], u[0], rtol=1e-12, atol=1e-12)
+        assert_agree(u[1], u[0])
     with pytest.raises(elbowsat.ShapeError, match="q_d must have length 2"):
         pair[1].update([0.1, 0.2], [0, 0], [0, 0, 0], [0, 0], [0, 0])
+
+
+def test_the_constants_reach_the_kernel_by_name(elbow):
+    """compiled.pack then kernel.unpack give back every field of LawConstants, and the columns of Y."""
+    c = AdaptiveSaturatedController(elbow, kernel="numpy").constants
+    columns = np.arange(c.leak.size)[::-1].copy()
+    unpacked, got_columns = unpack(pack(c, columns), c.K.size, c.leak.size)
+    assert type(unpacked) is LawConstants and unpacked._fields == c._fields
+    for name in c._fields:
+        np.testing.assert_array_equal(getattr(unpacked, name), getattr(c, name), err_msg=name)
+    assert isinstance(unpacked.max_iterations, int)
+    np.testing.assert_array_equal(got_columns, columns)
+
+
+def test_a_reset_restarts_the_compiled_loop_solve(elbow):
+    """After reset(), the compiled path starts from the state reset() makes, as the numpy one does."""
+    pair = [AdaptiveSaturatedController(elbow, kernel=k) for k in ("numpy", "numba")]
+    args = ([0.3, -0.2], [2.0, 1.0], [0.0, 0.0], [0.0, 0.0], [40.0, 40.0])  # the bounds bind
+    for c in pair:
+        c.update(*args)
+        c.reset()
+        assert c.state.Phi == 0.0 and c.reference_at_rest
+    first = [c.update(*args) for c in pair]
+    assert_agree(first[1], first[0])
+    assert_agree(pair[1].state.Phi, pair[0].state.Phi)
+
+
+def test_the_docstrings_state_the_agreement_the_tests_check():
+    import elbowsat.controllers.adaptive.kernel as kernel_module
+
+    assert AGREEMENT == 1e-10
+    assert "1e-10" in (kernel_module.__doc__ or "")
+    assert "1e-10" in (__doc__ or "")

@@ -16,7 +16,7 @@ import pinocchio as pin
 import pytest
 
 import elbowsat
-from elbowsat.controllers.literal import LiteralAdaptiveSaturatedController
+from elbowsat.controllers.adaptive.literal import LiteralAdaptiveSaturatedController
 
 #: (t_d [s], ū as a fraction of Table 1, ψ, q_f [rad]) on the elbow, from (0, 0).
 ELBOW_GRID = [
@@ -212,7 +212,7 @@ def test_zeta_hat_is_projected_so_the_loop_contracts():
 
         def step(phi, controller=controller, maps=maps, bound=bound, z=z, v0=v0, eta=eta, b=b, limit=limit):
             eps = controller.epsilon(phi)
-            v_req = v0 - controller._Psi0_inv * (bound * phi / (np.linalg.norm(z) + eps)) * z
+            v_req = v0 - controller.constants.Psi0_inv * (bound * phi / (np.linalg.norm(z) + eps)) * z
             eta_dot = maps.A @ (np.clip(v_req, -limit, limit) - v_req) + maps.B @ eta
             return b * (np.linalg.norm(eta_dot) + np.linalg.norm(maps.B @ eta_dot) * np.linalg.norm(eta))
 

@@ -35,8 +35,10 @@ class BenchmarkRecord(NamedTuple):
         binding_us: update() on the samples where a bound binds.
         recovery_us: update() after the first binding, on the samples where no bound binds.
         pinocchio_us: Pinocchio's calls in one sample of the path broken down (2 regressors; + D0⁻¹, C0).
-        loop_solve_us: The fixed point of the loop (24)–(26)–(15)–(16), compiled kernel only.
-        implicit_step_us: The implicit step of (16), (27) and (28), compiled kernel only.
+        loop_solve_us: The fixed point of the loop (24)–(26)–(15)–(16), compiled kernel only: its
+            stage ``kernel.fixed_point`` called alone on recorded inputs, less the call's own cost.
+        implicit_step_us: The implicit step of (16) and (27), compiled kernel only: ``kernel.implicit_step``
+            timed the same way.
         rest_us: The rest of update(): Python, checks, Y of (8) from the two calls, the maps of (16).
         breakdown_path: ``"full"`` (the full-path samples) or ``"shortcut"``: the path broken down.
         sim_step_us: One step of the simulator (controller, plant, loop), the median over the steps of

@@ -39,9 +39,9 @@ import pinocchio as pin
 
 from elbowsat.bench.record import BenchmarkRecord
 from elbowsat.bench.sim_step import time_steps
-from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
+from elbowsat.controllers.adaptive.law import AdaptiveSaturatedController
+from elbowsat.controllers.adaptive.sliding import sliding_errors
 from elbowsat.controllers.kernels import KERNEL_VARIABLE
-from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.sim import Scenario, load_scenario
 from elbowsat.sim.simulation import simulate
 

@@ -1,10 +1,10 @@
 """Controllers: a small base class and one implementation per file."""
 
-from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
+from elbowsat.controllers.adaptive.law import AdaptiveSaturatedController
+from elbowsat.controllers.adaptive.literal import LiteralAdaptiveSaturatedController
 from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.computed_torque import ComputedTorqueController
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
-from elbowsat.controllers.literal import LiteralAdaptiveSaturatedController
 from elbowsat.controllers.mpc import MPCController, MPCOracleController
 from elbowsat.controllers.optimal import OptimalController
 from elbowsat.controllers.oracle import OracleController

@@ -11,9 +11,9 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._validation import format_choices, readonly
+from elbowsat.controllers.adaptive.saturation import saturate
 from elbowsat.exceptions import InvalidGainError, NonFiniteError, RobotError, ScenarioError, ShapeError
 from elbowsat.models.robots import Robot
-from elbowsat.saturation import saturate
 
 if TYPE_CHECKING:
     from elbowsat.controllers.tunable import Tunable

@@ -3,13 +3,15 @@
 The choice is made when a controller is built, from its ``kernel`` argument or, when that is
 None, from the environment variable :data:`KERNEL_VARIABLE`:
 
-- ``"auto"`` (default): the compiled kernel (:mod:`elbowsat.controllers.sample_kernel`) when
-  numba is installed (``pip install 'elbowsat[fast]'``), numpy otherwise;
+- ``"auto"`` (default): the compiled kernel (:mod:`elbowsat.controllers.adaptive.kernel`, and the
+  Pinocchio plant's :mod:`elbowsat.plants.rk4_kernel`) when numba is installed
+  (``pip install 'elbowsat[fast]'``), numpy otherwise;
 - ``"numba"``: the compiled kernel, or a one-line :class:`~elbowsat.exceptions.MissingExtraError`;
-- ``"numpy"``: the numpy path of :class:`~elbowsat.controllers.adaptive_saturated.AdaptiveSaturatedController`.
+- ``"numpy"``: the numpy path (of :class:`~elbowsat.controllers.adaptive.law.AdaptiveSaturatedController`).
 
-Both give the same torques (``tests/test_sample_kernel.py`` holds them within 1e-12 of each other
-and of a recorded run). numba is imported only here, and only when a controller is built.
+Both give the same torques: ``tests/test_sample_kernel.py`` holds ``proposed``'s two kernels within
+1e-10 of each quantity's scale of each other and of a recorded run (measured: 2e-12 at most). numba
+is imported only here, and only when a controller is built.
 """
 
 from __future__ import annotations

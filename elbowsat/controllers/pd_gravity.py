@@ -13,10 +13,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from elbowsat.controllers.adaptive.sliding import sliding_errors
 from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import AdaptiveSaturatedGains, broadcast
 from elbowsat.controllers.sampling import K_TUNABLE, LAMBDA_TUNABLE
-from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.robots import Robot

@@ -16,10 +16,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from elbowsat.controllers.adaptive.sliding import sliding_errors
 from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
 from elbowsat.controllers.sampling import GAMMA_TUNABLE, K_TUNABLE, LAMBDA_TUNABLE
-from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.models.regressor import Regressor, make_regressor
 from elbowsat.models.robots import Robot

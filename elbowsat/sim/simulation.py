@@ -14,8 +14,8 @@ from numpy.typing import NDArray
 
 from elbowsat._signals import AbortRequested
 from elbowsat._validation import as_vector
+from elbowsat.controllers.adaptive.sliding import sliding_errors
 from elbowsat.controllers.base import Controller
-from elbowsat.controllers.sliding import sliding_errors
 from elbowsat.exceptions import ElbowsatWarning, NonFiniteError, OptionError, ResourceError
 from elbowsat.plants.base import Plant
 from elbowsat.plants.sensor import DelayLine, Sensor

@@ -1,4 +1,7 @@
-r"""The tracking errors of eqs (4), (5) and (7), shared by every controller that has a Λ."""
+r"""The tracking errors of eqs (4), (5) and (7), shared by every controller that has a Λ.
+
+The compiled twin of :func:`sliding_errors` is :func:`elbowsat.controllers.adaptive.kernel.sliding_errors`.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-r"""The input saturation (15) and its deficit δ (17)."""
+r"""The input saturation (15) and its deficit δ (17), applied by every controller.
+
+The compiled twin of :func:`saturate`, one entry at a time, is :func:`elbowsat.controllers.adaptive.kernel.saturate`.
+"""
 
 from __future__ import annotations
 

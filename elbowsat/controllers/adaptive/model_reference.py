@@ -1,4 +1,10 @@
-r"""The ISS model reference (16) and Lemma 1's bound, as it holds (ERRATA 14) and as printed (19)."""
+r"""The ISS model reference (16) and Lemma 1's bound, as it holds (ERRATA 14) and as printed (19).
+
+The compiled twins of :meth:`ModelReference.maps`, :meth:`ReferenceMaps.eta_dot` and
+:meth:`ReferenceMaps.eta_ddot` have those names in :mod:`elbowsat.controllers.adaptive.kernel`
+(``reference_maps``, ``eta_dot``, ``eta_ddot``); :meth:`ReferenceMaps.step` is part of its
+``implicit_step``.
+"""
 
 from __future__ import annotations
 

@@ -24,9 +24,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from elbowsat.controllers.adaptive_saturated import AdaptiveSaturatedController
-from elbowsat.model_reference import ReferenceMaps
-from elbowsat.saturation import saturate
+from elbowsat.controllers.adaptive.law import AdaptiveSaturatedController
+from elbowsat.controllers.adaptive.loop import LoopSolution
+from elbowsat.controllers.adaptive.model_reference import ReferenceMaps
+from elbowsat.controllers.adaptive.saturation import saturate
 
 __all__ = ["LiteralAdaptiveSaturatedController"]
 
@@ -44,12 +45,11 @@ class LiteralAdaptiveSaturatedController(AdaptiveSaturatedController):
         r: NDArray[np.float64],
         z: NDArray[np.float64],
         Y: NDArray[np.float64],
-    ) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:
-        """Φ from the previous sample, then v of (26) and u of (15): no solve (ERRATA 9)."""
-        self._maps, self._zeta_bar = None, math.inf
+    ) -> LoopSolution:
+        """Φ from the previous sample, then v of (26) and u of (15): no solve (ERRATA 9), no projection of ζ̂."""
         Phi = self.robust_signal(self.eta, self.eta_dot, self.eta_ddot)  # (24), previous sample
         v_req = self.control(r, z, Y, Phi, self.zeta_hat)  # (26)
-        return Phi, v_req, saturate(v_req, self.torque_limit)  # (15)
+        return LoopSolution(Phi, v_req, saturate(v_req, self.torque_limit), None, math.inf)  # (15)
 
     def _second_derivative(self, maps: ReferenceMaps, eta_dot: NDArray[np.float64]) -> NDArray[np.float64]:
         """η̈ by the backward difference of η̇ over one period."""
