@@ -15,8 +15,8 @@ from elbowsat.controllers import (
     LiteralAdaptiveSaturatedController,
 )
 from elbowsat.controllers.adaptive.model_reference import ModelReference, lemma1_gain, lemma1_gain_printed
-from elbowsat.controllers.adaptive.saturation import saturate
 from elbowsat.exceptions import (
+    ActuatorError,
     ElbowsatError,
     ElbowsatWarning,
     FeasibilityWarning,
@@ -34,6 +34,7 @@ from elbowsat.exceptions import (
     TrajectoryError,
     UnknownRobotError,
 )
+from elbowsat.models.actuators import Actuators, saturate
 from elbowsat.models.base_parameters import BaseParameters, base_parameters
 from elbowsat.models.dynamics import Dynamics
 from elbowsat.models.regressor import ElbowPaperRegressor, Regressor, SlotineLiRegressor, make_regressor
@@ -48,6 +49,8 @@ from elbowsat.viz.replay import replay  # meshcat is imported only when a replay
 __all__ = [
     "CONTROLLERS",
     "ROBOTS",
+    "ActuatorError",
+    "Actuators",
     "AdaptiveSaturatedController",
     "AdaptiveSaturatedGains",
     "BaseParameters",

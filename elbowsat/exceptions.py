@@ -31,6 +31,10 @@ class ShapeError(ElbowsatError, ValueError):
     """A vector or matrix has the wrong length or shape."""
 
 
+class ActuatorError(ElbowsatError, ValueError):
+    """An actuator bound ū or input scaling Ψ is invalid: wrong length, not finite or not positive."""
+
+
 class NonFiniteError(ElbowsatError, FloatingPointError):
     """A state, reference or internal signal is not finite (inf or NaN)."""
 

@@ -397,7 +397,7 @@ def test_rejects_a_bad_period(elbow, dt):
 
 @pytest.mark.parametrize("limit", [[13.0], [13.0, 0.0], [13.0, np.inf]])
 def test_rejects_a_bad_torque_limit(elbow, limit):
-    with pytest.raises(RobotError, match="torque_limit"):
+    with pytest.raises(elbowsat.ActuatorError, match="torque_limit"):
         elbowsat.AdaptiveSaturatedController(elbow, torque_limit=limit)
 
 

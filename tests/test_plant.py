@@ -177,8 +177,6 @@ def test_continuous_joints_stay_on_the_circle(continuous_elbow_urdf):
 @pytest.mark.parametrize(
     ("kwargs", "pattern"),
     [
-        ({"input_scaling": [1.0, 0.0]}, "input_scaling must be positive"),
-        ({"input_scaling": -1.3}, "input_scaling must be positive"),
         ({"disturbance": -0.01}, "disturbance must be a non-negative"),
         ({"disturbance": float("inf")}, "disturbance must be a non-negative"),
         ({"payload": -1.0}, "payload must be a non-negative"),
@@ -193,5 +191,11 @@ def test_invalid_plant_settings(elbow, kwargs, pattern):
 
 
 def test_wrong_length_input_scaling(elbow):
-    with pytest.raises(elbowsat.ShapeError, match="input_scaling must have length 2"):
+    with pytest.raises(elbowsat.ActuatorError, match="input_scaling must have 2 entries"):
         elbowsat.PinocchioPlant(elbow, input_scaling=[1.0, 1.0, 1.0])
+
+
+@pytest.mark.parametrize("scaling", [[1.0, 0.0], -1.3, [1.0, np.nan]])
+def test_a_bad_input_scaling_is_the_actuators_error(elbow, scaling):
+    with pytest.raises(elbowsat.ActuatorError, match=r"^input_scaling must be positive finite numbers \(Ψ"):
+        elbowsat.PinocchioPlant(elbow, input_scaling=scaling)

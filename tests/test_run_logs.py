@@ -150,7 +150,7 @@ def test_load_result_names_a_truncated_or_corrupt_run(tmp_path, full):
 
 def test_plant_refuses_a_non_positive_torque_limit(elbow):
     for bad in (-1.0, 0.0, [13.0, 0.0]):
-        with pytest.raises(elbowsat.InvalidGainError, match="torque_limit must be positive"):
+        with pytest.raises(elbowsat.ActuatorError, match="torque_limit must be positive"):
             elbowsat.PinocchioPlant(elbow, torque_limit=bad)
 
 

@@ -88,12 +88,12 @@ def test_wrong_length_end_point_names_the_key(key):
 
 
 def test_wrong_length_input_scaling_names_the_key():
-    with pytest.raises(ScenarioError, match=r"plant\.input_scaling must have 2 entries"):
+    with pytest.raises(elbowsat.ActuatorError, match=r"^plant\.input_scaling must have 2 entries"):
         Scenario.from_dict({"plant": {"input_scaling": [1.0, 1.0, 1.0]}}).build()
 
 
 def test_wrong_length_torque_limit_names_the_key():
-    with pytest.raises(ScenarioError, match=r"plant\.torque_limit"):
+    with pytest.raises(elbowsat.ActuatorError, match=r"^plant\.torque_limit must have 2 entries"):
         Scenario.from_dict({"plant": {"torque_limit": [13.0, 4.0, 1.0]}}).build()
 
 

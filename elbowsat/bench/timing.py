@@ -20,8 +20,8 @@ import numpy as np
 import pinocchio as pin
 
 from elbowsat.controllers.adaptive.law import AdaptiveSaturatedController
-from elbowsat.controllers.adaptive.saturation import saturate
 from elbowsat.controllers.adaptive.sliding import sliding_errors
+from elbowsat.models.actuators import saturate
 from elbowsat.models.regressor import SlotineLiRegressor
 
 __all__ = ["Timing", "clock_overhead_ns", "kernel_breakdown", "per_call_ns", "replay_paths"]

@@ -11,8 +11,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._validation import format_choices, readonly
-from elbowsat.controllers.adaptive.saturation import saturate
-from elbowsat.exceptions import InvalidGainError, NonFiniteError, RobotError, ScenarioError, ShapeError
+from elbowsat.exceptions import ActuatorError, InvalidGainError, NonFiniteError, RobotError, ScenarioError, ShapeError
+from elbowsat.models.actuators import Actuators
 from elbowsat.models.robots import Robot
 
 if TYPE_CHECKING:
@@ -54,14 +54,24 @@ class Controller(ABC):
     Args:
         model: A :class:`~elbowsat.models.robots.Robot` or a ``pinocchio.Model``.
         dt: Control period in s.
-        torque_limit: Bound ū in N·m, scalar or shape (nv,). Default: the robot's, or the model's
-            ``effortLimit``.
+        torque_limit: Bound ū in N·m, scalar or shape (nv,), or the
+            :class:`~elbowsat.models.actuators.Actuators` that own it (a scenario passes its robot's,
+            which is not validated again). Default: the robot's, or the model's ``effortLimit``.
+
+    Attributes:
+        actuators: The record of ū that the controller clips to (:meth:`_saturated`, (15)); a
+            controller reads no Ψ from it (references and the MPC keep their own).
+
+    Raises:
+        ActuatorError: If ``torque_limit`` (or the model's ``effortLimit``) is not nv positive finite numbers.
     """
 
     #: Name under which scenarios and the CLI select the controller.
     name: str = ""
 
-    def __init__(self, model: Robot | pin.Model, *, dt: float = 0.001, torque_limit: ArrayLike | None = None) -> None:
+    def __init__(
+        self, model: Robot | pin.Model, *, dt: float = 0.001, torque_limit: ArrayLike | Actuators | None = None
+    ) -> None:
         robot = model if isinstance(model, Robot) else None
         self.model: pin.Model = robot.model if robot is not None else model
         if not isinstance(self.model, pin.Model):
@@ -69,19 +79,25 @@ class Controller(ABC):
         if not (np.isfinite(dt) and dt > 0):
             raise InvalidGainError(f"dt must be a positive number of seconds, got {dt}")
         self.dt = float(dt)
-        if torque_limit is None:
-            torque_limit = robot.torque_limit if robot is not None else np.array(self.model.effortLimit)
-        limit = np.array(torque_limit, dtype=float)
-        if limit.ndim == 0:
-            limit = np.full(self.model.nv, float(limit))
-        if limit.shape != (self.model.nv,) or not np.all(np.isfinite(limit) & (limit > 0)):
-            raise RobotError(
-                f"torque_limit must be {self.model.nv} positive finite numbers in N·m, got {limit.tolist()};"
-                " pass torque_limit= or load the robot with effort limits"
-            )
-        self.torque_limit = readonly(limit)
+        if isinstance(torque_limit, Actuators):
+            self.actuators = torque_limit
+        elif torque_limit is None and robot is not None:
+            self.actuators = robot.actuators
+        else:
+            given = np.array(self.model.effortLimit) if torque_limit is None else torque_limit
+            try:
+                self.actuators = Actuators.of(self.model.nv, given)
+            except ActuatorError as exc:
+                raise ActuatorError(f"{exc}; pass torque_limit= or load the robot with effort limits") from None
+        if self.actuators.nv != self.model.nv:
+            raise ActuatorError(f"torque_limit has {self.actuators.nv} entries for a model with nv = {self.model.nv}")
         self._same_space = self.model.nq == self.model.nv
         self._last = self._zero_state()
+
+    @property
+    def torque_limit(self) -> NDArray[np.float64]:
+        """The bound ū, in N·m, shape (nv,), read-only (``actuators.limit``)."""
+        return self.actuators.limit
 
     #: Keys accepted in a scenario's ``[controller]`` table.
     options: tuple[str, ...] = ()
@@ -105,7 +121,7 @@ class Controller(ABC):
         robot: Robot,
         *,
         dt: float,
-        torque_limit: ArrayLike | None,
+        torque_limit: ArrayLike | Actuators | None,
         options: Mapping[str, Any],
         plant: Plant | None = None,
     ) -> Controller:
@@ -114,7 +130,7 @@ class Controller(ABC):
         Args:
             robot: The robot, with the URDF's inertial parameters (the controller's prior).
             dt: Control period in s.
-            torque_limit: Bound ū in N·m.
+            torque_limit: Bound ū in N·m, or the robot's :class:`~elbowsat.models.actuators.Actuators`.
             options: The ``[controller]`` table.
             plant: The true plant; only a reference controller (the oracle) may read it.
 
@@ -272,7 +288,7 @@ class Controller(ABC):
         """
         if not np.isfinite(v_req).all():
             self._raise_non_finite(*inputs)
-        u = saturate(v_req, self.torque_limit)  # (15)
+        u = self.actuators.clip(v_req)  # (15)
         self._last = self._passive_state(u, v_req, theta_hat)
         return u.copy()  # the snapshot keeps its own
 

@@ -21,6 +21,7 @@ from elbowsat.controllers.gains import broadcast, gain_values
 from elbowsat.controllers.sampling import K_MARGIN
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import InvalidGainError
+from elbowsat.models.actuators import Actuators
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.robots import Robot
 
@@ -63,7 +64,7 @@ class ComputedTorqueController(Controller):
         model: Robot | pin.Model,
         *,
         dt: float = 0.001,
-        torque_limit: ArrayLike | None = None,
+        torque_limit: ArrayLike | Actuators | None = None,
         omega_n: float | None = None,
         nominal_scale: float = 0.75,
         inverse_model: pin.Model | None = None,

@@ -44,11 +44,12 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller
-from elbowsat.controllers.gains import broadcast, gain_values
+from elbowsat.controllers.gains import gain_values
 from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem
 from elbowsat.controllers.true_plant import true_dynamics
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import InvalidGainError
+from elbowsat.models.actuators import Actuators
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.robots import Robot
 
@@ -170,7 +171,7 @@ class MPCController(Controller):
         model: Robot | pin.Model,
         *,
         dt: float = 0.001,
-        torque_limit: ArrayLike | None = None,
+        torque_limit: ArrayLike | Actuators | None = None,
         options: MPCOptions | None = None,
         dynamics_model: pin.Model | None = None,
         input_scaling: ArrayLike = 1.0,
@@ -181,10 +182,12 @@ class MPCController(Controller):
         self.dynamics = (
             dynamics_model if dynamics_model is not None else scaled_model(self.model, self.settings.nominal_scale)
         )
-        self.input_scaling = broadcast(input_scaling, self.nv, "input_scaling")
+        #: ū with the Ψ the predictions assume: the box ψ ū of the problem (``assumed.capacity``).
+        self.assumed = self.actuators.with_scaling(input_scaling)
+        self.input_scaling = self.assumed.scaling
         self.ocp = TrackingProblem(
             self.dynamics,
-            self.input_scaling * self.torque_limit,
+            self.assumed.capacity,
             knots=self.settings.knots,
             step=self.settings.knot,
             cost=self.settings.cost,
@@ -345,7 +348,7 @@ class MPCOracleController(MPCController):
     def for_plant(cls, plant: Plant, *, dt: float = 0.001, options: MPCOptions | None = None) -> MPCOracleController:
         """The MPC of ``plant``: its true model, its Ψ and its bounds."""
         true = true_dynamics(cls.name, plant)
-        return cls(plant.robot, dt=dt, torque_limit=plant.torque_limit, options=options, **true)
+        return cls(plant.robot, dt=dt, torque_limit=plant.actuators, options=options, **true)
 
     @classmethod
     def _settings(cls, robot: Robot, options: dict[str, Any], plant: Plant | None) -> dict[str, Any]:

@@ -44,10 +44,11 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller
-from elbowsat.controllers.gains import broadcast, gain_values
+from elbowsat.controllers.gains import gain_values
 from elbowsat.controllers.ocp import INTEGRATORS, Plan, TrackingCost, TrackingProblem, crocoddyl_problem
 from elbowsat.controllers.true_plant import true_dynamics
 from elbowsat.exceptions import InvalidGainError, ScenarioError
+from elbowsat.models.actuators import Actuators
 from elbowsat.models.robots import Robot
 
 if TYPE_CHECKING:
@@ -138,7 +139,7 @@ class OptimalController(Controller):
         model: Robot | pin.Model,
         *,
         dt: float = 0.001,
-        torque_limit: ArrayLike | None = None,
+        torque_limit: ArrayLike | Actuators | None = None,
         options: OptimalOptions | None = None,
         dynamics_model: pin.Model | None = None,
         input_scaling: ArrayLike = 1.0,
@@ -146,7 +147,9 @@ class OptimalController(Controller):
         super().__init__(model, dt=dt, torque_limit=torque_limit)
         self.settings = options if options is not None else OptimalOptions()
         self.dynamics = dynamics_model if dynamics_model is not None else self.model
-        self.input_scaling = broadcast(input_scaling, self.nv, "input_scaling")
+        #: ū with the Ψ the predictions assume: the box ψ ū of the problem (``assumed.capacity``).
+        self.assumed = self.actuators.with_scaling(input_scaling)
+        self.input_scaling = self.assumed.scaling
         self.trajectory: Trajectory | None = None
         self.duration: float | None = None
         self.ocp: TrackingProblem | None = None
@@ -156,7 +159,7 @@ class OptimalController(Controller):
     def for_plant(cls, plant: Plant, *, dt: float = 0.001, options: OptimalOptions | None = None) -> OptimalController:
         """The optimum of ``plant``: its true model, its Ψ and its bounds."""
         true = true_dynamics(cls.name, plant)
-        return cls(plant.robot, dt=dt, torque_limit=plant.torque_limit, options=options, **true)
+        return cls(plant.robot, dt=dt, torque_limit=plant.actuators, options=options, **true)
 
     @classmethod
     def _settings(cls, robot: Robot, options: dict[str, Any], plant: Plant | None) -> dict[str, Any]:
@@ -223,7 +226,7 @@ class OptimalController(Controller):
         if self.ocp is None or self.ocp.knots != knots:
             self.ocp = TrackingProblem(
                 self.dynamics,
-                self.input_scaling * self.torque_limit,
+                self.assumed.capacity,
                 knots=knots,
                 step=h,
                 cost=self.settings.cost,

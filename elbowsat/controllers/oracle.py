@@ -42,7 +42,7 @@ class OracleController(ComputedTorqueController):
         return cls(
             plant.robot,
             dt=dt,
-            torque_limit=true.torque_limit,
+            torque_limit=true.actuators,
             omega_n=omega_n,
             inverse_model=true.model,
             input_scaling=true.input_scaling,

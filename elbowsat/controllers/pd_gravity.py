@@ -18,6 +18,7 @@ from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import AdaptiveSaturatedGains, broadcast
 from elbowsat.controllers.sampling import K_TUNABLE, LAMBDA_TUNABLE
 from elbowsat.controllers.tunable import Tunable
+from elbowsat.models.actuators import Actuators
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.robots import Robot
 
@@ -54,7 +55,7 @@ class PDGravityController(Controller):
         model: Robot | pin.Model,
         *,
         dt: float = 0.001,
-        torque_limit: ArrayLike | None = None,
+        torque_limit: ArrayLike | Actuators | None = None,
         gains: AdaptiveSaturatedGains | None = None,
     ) -> None:
         super().__init__(model, dt=dt, torque_limit=torque_limit)

@@ -51,6 +51,7 @@ from elbowsat.controllers.base import Controller
 from elbowsat.controllers.gains import gain_values, smallest_effective_inertia
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import InvalidGainError
+from elbowsat.models.actuators import Actuators
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.robots import Robot
 
@@ -153,7 +154,7 @@ class PIDAntiWindupController(Controller):
         model: Robot | pin.Model,
         *,
         dt: float = 0.001,
-        torque_limit: ArrayLike | None = None,
+        torque_limit: ArrayLike | Actuators | None = None,
         gains: PIDGains | None = None,
     ) -> None:
         super().__init__(model, dt=dt, torque_limit=torque_limit)

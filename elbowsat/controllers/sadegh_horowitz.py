@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from elbowsat.controllers.gains import AdaptiveSaturatedGains, gain_values
 from elbowsat.controllers.slotine_li import SlotineLiController
 from elbowsat.exceptions import InvalidGainError
+from elbowsat.models.actuators import Actuators
 from elbowsat.models.configurations import configuration_from_unit
 from elbowsat.models.regressor import Regressor
 from elbowsat.models.robots import Robot
@@ -60,7 +61,7 @@ class SadeghHorowitzController(SlotineLiController):
         model: Robot | pin.Model,
         *,
         dt: float = 0.001,
-        torque_limit: ArrayLike | None = None,
+        torque_limit: ArrayLike | Actuators | None = None,
         gains: AdaptiveSaturatedGains | None = None,
         regressor: str | Regressor = "base",
         ka: float | None = None,

@@ -21,6 +21,7 @@ from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
 from elbowsat.controllers.sampling import GAMMA_TUNABLE, K_TUNABLE, LAMBDA_TUNABLE
 from elbowsat.controllers.tunable import Tunable
+from elbowsat.models.actuators import Actuators
 from elbowsat.models.regressor import Regressor, make_regressor
 from elbowsat.models.robots import Robot
 
@@ -59,7 +60,7 @@ class SlotineLiController(Controller):
         model: Robot | pin.Model,
         *,
         dt: float = 0.001,
-        torque_limit: ArrayLike | None = None,
+        torque_limit: ArrayLike | Actuators | None = None,
         gains: AdaptiveSaturatedGains | None = None,
         regressor: str | Regressor = "base",
     ) -> None:

@@ -15,6 +15,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from elbowsat.exceptions import ScenarioError
+from elbowsat.models.actuators import Actuators
 
 if TYPE_CHECKING:
     from elbowsat.plants.base import Plant
@@ -27,13 +28,21 @@ class TruePlant(NamedTuple):
 
     Attributes:
         model: The plant's Pinocchio model, payload included (D, C, G of the arm that is driven).
-        input_scaling: Diagonal of the true Ψ (τ = Ψ u), shape (nv,), dimensionless.
-        torque_limit: The actuator bounds ū, shape (nv,), in N·m (N for prismatic joints).
+        actuators: The plant's actuators: the bounds ū and the true Ψ (τ = Ψ u + w).
     """
 
     model: pin.Model
-    input_scaling: NDArray[np.float64]
-    torque_limit: NDArray[np.float64]
+    actuators: Actuators
+
+    @property
+    def input_scaling(self) -> NDArray[np.float64]:
+        """Diagonal of the true Ψ, shape (nv,), dimensionless."""
+        return self.actuators.scaling
+
+    @property
+    def torque_limit(self) -> NDArray[np.float64]:
+        """The actuator bounds ū, shape (nv,), in N·m (N for prismatic joints)."""
+        return self.actuators.limit
 
 
 def read_true_plant(name: str, plant: Plant | None) -> TruePlant:
@@ -48,7 +57,7 @@ def read_true_plant(name: str, plant: Plant | None) -> TruePlant:
     """
     if plant is None:
         raise ScenarioError(f"{name} needs the true plant: build it from a scenario or with for_plant()")
-    return TruePlant(plant.model, plant.input_scaling, plant.torque_limit)
+    return TruePlant(plant.model, plant.actuators)
 
 
 def true_dynamics(name: str, plant: Plant | None) -> dict[str, Any]:

@@ -22,8 +22,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from elbowsat._validation import as_vector, format_choices, readonly
+from elbowsat._validation import format_choices
 from elbowsat.exceptions import ElbowsatWarning, RobotError, UnknownRobotError
+from elbowsat.models.actuators import Actuators
 from elbowsat.models.urdf_check import check_parsed_masses, check_urdf_text
 
 __all__ = ["ROBOTS", "Robot", "RobotSpec", "example_robot_data_dir", "load_robot", "robots_dir"]
@@ -122,7 +123,9 @@ class Robot:
     Attributes:
         name: Registered name, or the URDF's file stem.
         model: Pinocchio model with passive joints locked.
-        torque_limit: Input bound ū per joint, in N·m, shape (nv,).
+        actuators: The arm's actuators (:class:`~elbowsat.models.actuators.Actuators`): the bound ū per
+            joint, in N·m, shape (nv,), from the URDF's ``effort`` or the ``torque_limit`` override,
+            and Ψ = I (the true Ψ is the plant's).
         urdf_path: Path of the URDF file.
         package_dirs: Directories against which ``package://`` mesh URIs resolve.
         locked_joints: Names of the joints locked at their neutral value.
@@ -131,12 +134,17 @@ class Robot:
 
     name: str
     model: pin.Model
-    torque_limit: NDArray[np.float64]
+    actuators: Actuators
     urdf_path: Path
     package_dirs: tuple[Path, ...] = ()
     locked_joints: tuple[str, ...] = ()
     tip_frame: str | None = None
     _geometry: dict[str, pin.GeometryModel] = field(default_factory=dict, repr=False)
+
+    @property
+    def torque_limit(self) -> NDArray[np.float64]:
+        """The bound ū per joint, in N·m, shape (nv,), read-only (``actuators.limit``)."""
+        return self.actuators.limit
 
     @property
     def nq(self) -> int:
@@ -265,7 +273,7 @@ def load_robot(
         model = pin.buildReducedModel(model, ids, pin.neutral(model))
     if model.nv == 0:
         raise RobotError(f"{urdf_path.name} has no actuated joint")
-    limit = _torque_limit(model, torque_limit, urdf_path)
+    actuators = _actuators(model, torque_limit, urdf_path)
     if tip is None:
         tip = str(model.frames[model.nframes - 1].name)
     elif not model.existFrame(tip):
@@ -273,7 +281,7 @@ def load_robot(
     return Robot(
         name=name,
         model=model,
-        torque_limit=readonly(limit),
+        actuators=actuators,
         urdf_path=urdf_path,
         package_dirs=package_dirs,
         locked_joints=locked,
@@ -379,12 +387,10 @@ def _check_limits(model: pin.Model, urdf_path: Path) -> None:
             )
 
 
-def _torque_limit(model: pin.Model, override: ArrayLike | None, urdf_path: Path) -> NDArray[np.float64]:
+def _actuators(model: pin.Model, override: ArrayLike | None, urdf_path: Path) -> Actuators:
+    """The arm's actuators from ``override`` (ū, validated by :class:`Actuators`) or the URDF's efforts."""
     if override is not None:
-        limit = as_vector(override, model.nv, "torque_limit")
-        if np.any(limit <= 0):
-            raise RobotError(f"torque_limit must be positive, got {limit.tolist()}")
-        return limit
+        return Actuators.of(model.nv, override)
     limit = np.array(model.effortLimit, dtype=float)
     missing = [
         str(model.names[i])
@@ -397,4 +403,4 @@ def _torque_limit(model: pin.Model, override: ArrayLike | None, urdf_path: Path)
             f"{urdf_path.name}: joints {sorted(set(missing))} have no effort limit;"
             " add <limit effort=...> to the URDF, or give torque_limit (plant.torque_limit in a scenario)"
         )
-    return limit
+    return Actuators.of(model.nv, limit)

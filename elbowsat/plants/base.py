@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._validation import as_vector, readonly
 from elbowsat.exceptions import ElbowsatWarning, InvalidGainError, ResourceError
+from elbowsat.models.actuators import Actuators, saturate
 from elbowsat.models.inertial import with_payload
 from elbowsat.models.robots import Robot
 from elbowsat.plants.sensor import Sensor
@@ -79,7 +80,8 @@ class Plant(ABC):
 
     Args:
         robot: The robot; its model holds the true rigid-body inertial parameters.
-        torque_limit: Actuator bound ū in N·m, scalar or shape (nv,); default: the robot's.
+        torque_limit: Actuator bound ū in N·m, scalar or shape (nv,); default: the robot's
+            (``robot.actuators``).
         input_scaling: Diagonal of the true Ψ, positive, scalar or shape (nv,).
         disturbance: Bound w̄: each w_i is uniform in [−w̄, w̄], redrawn every period, in N·m.
         payload: Point mass in kg at the robot's tip frame, unknown to the controller.
@@ -94,6 +96,11 @@ class Plant(ABC):
 
     Attributes:
         model: The true rigid-body model (payload included, armature not), for the oracle and θ.
+        actuators: The true actuators, ū and Ψ (:class:`~elbowsat.models.actuators.Actuators`): the
+            one owner of the clip, the at-bound test and the capacity ψ ū.
+
+    Raises:
+        ActuatorError: If ``torque_limit`` or ``input_scaling`` is invalid (one line).
     """
 
     #: The engine's name in a scenario (``[plant] engine``).
@@ -118,16 +125,8 @@ class Plant(ABC):
     ) -> None:
         nv = robot.nv
         self.robot = robot
-        self.torque_limit = readonly(
-            as_vector(robot.torque_limit if torque_limit is None else torque_limit, nv, "torque_limit")
-        )
-        if np.any(self.torque_limit <= 0):
-            raise InvalidGainError(
-                f"torque_limit must be positive (the bound ū in N·m), got {self.torque_limit.tolist()}"
-            )
-        self.input_scaling = readonly(as_vector(input_scaling, nv, "input_scaling"))
-        if np.any(self.input_scaling <= 0):
-            raise InvalidGainError(f"input_scaling must be positive (Assumption 1), got {self.input_scaling.tolist()}")
+        bound = robot.actuators if torque_limit is None else Actuators.of(nv, torque_limit)
+        self.actuators = bound.with_scaling(input_scaling)
         if not (np.isfinite(disturbance) and disturbance >= 0):
             raise InvalidGainError(f"disturbance must be a non-negative bound in N·m, got {disturbance}")
         if not (np.isfinite(payload) and payload >= 0):
@@ -145,7 +144,6 @@ class Plant(ABC):
             )
         self.coulomb_width = float(coulomb_width)
         self.delay = int(delay)
-        self._lower = readonly(-self.torque_limit)
         self.disturbance = float(disturbance)
         self.payload = float(payload)
         self.substeps = int(substeps)
@@ -161,6 +159,16 @@ class Plant(ABC):
         #: Asked every :data:`STOP_CHECK_EVERY` sub-steps of a long period (the simulator sets it for its run);
         #: true raises :class:`~elbowsat._signals.PeriodInterrupted` and the period is dropped.
         self.stop: Callable[[], bool] | None = None
+
+    @property
+    def torque_limit(self) -> NDArray[np.float64]:
+        """The bound ū, in N·m, shape (nv,), read-only (``actuators.limit``)."""
+        return self.actuators.limit
+
+    @property
+    def input_scaling(self) -> NDArray[np.float64]:
+        """The diagonal of the true Ψ, shape (nv,), read-only (``actuators.scaling``)."""
+        return self.actuators.scaling
 
     def substeps_needed(self, q: NDArray[np.float64], dt: float) -> float:
         """Integration sub-steps the period from ``q`` needs, before :data:`MAX_SUBSTEPS` holds it (may be inf)."""
@@ -251,7 +259,7 @@ class Plant(ABC):
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], bool]:
         """:meth:`_actuators` given the period's disturbance (None: no disturbance, w = 0 u)."""
         limit = self.torque_limit
-        u = np.minimum(np.maximum(u_cmd, self._lower), limit)  # np.clip's result, at a fifth of its cost
+        u = saturate(u_cmd, limit)  # the actuators' clip, (2)
         # |u_cmd_i| > ū_i only where the clipping changed u_cmd: the bytes compare first (cheap), the
         # definition where they differ (NaN, another dtype or a clipped joint)
         violated = u.tobytes() != np.asarray(u_cmd).tobytes() and bool((np.abs(u_cmd) > limit).any())

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from elbowsat._validation import format_choices
-from elbowsat.exceptions import InvalidGainError, ScenarioError, ShapeError
+from elbowsat.exceptions import ActuatorError, InvalidGainError, ScenarioError, ShapeError
 from elbowsat.models.robots import Robot
 from elbowsat.plants.base import DEFAULT_COULOMB_WIDTH, MAX_DELAY, MAX_SUBSTEPS, Plant
 from elbowsat.plants.end_stop import check_end_stops
@@ -70,6 +70,7 @@ def build_plant(robot: Robot, plant: Mapping[str, Any], sensor: Mapping[str, Any
 
     Raises:
         ScenarioError: On a bad value (naming the key) or a vector of the wrong length.
+        ActuatorError: On a bad ``plant.input_scaling``, naming it.
         elbowsat.plants.mujoco.MissingExtraError: For ``engine = "mujoco"`` without MuJoCo.
     """
     check_realism(plant, sensor, dt)
@@ -98,8 +99,7 @@ def build_plant(robot: Robot, plant: Mapping[str, Any], sensor: Mapping[str, Any
         raise ScenarioError(str(exc)) from exc
     try:
         return cls(
-            robot,
-            torque_limit=robot.torque_limit,
+            robot,  # its actuators' ū, with the true Ψ of [plant] input_scaling
             input_scaling=plant["input_scaling"],
             disturbance=float(plant["disturbance"]),
             payload=float(plant["payload"]),
@@ -115,3 +115,5 @@ def build_plant(robot: Robot, plant: Mapping[str, Any], sensor: Mapping[str, Any
         )
     except ShapeError as exc:
         raise ScenarioError(f"plant.{exc}") from exc
+    except ActuatorError as exc:  # the one error type of ū and Ψ, naming the scenario's key
+        raise ActuatorError(f"plant.{exc}") from None

@@ -83,7 +83,7 @@ class PinocchioPlant(Plant):
                 from elbowsat.plants import rk4_kernel  # imports numba; compiles on a fresh install
 
             self._compiled = rk4_kernel
-            self._writable = tuple(np.array(x) for x in (self._lower, self.torque_limit, self.input_scaling))
+            self._writable = tuple(np.array(x) for x in (-self.torque_limit, self.torque_limit, self.input_scaling))
         if not self._vector_space:
             self._rk4_period = self._rk4
         else:

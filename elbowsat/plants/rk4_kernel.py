@@ -27,6 +27,10 @@ _VECTOR = "float64[::1]"
 def _actuate(u_cmd, lower, limit, scale, w, drawn, u, tau):  # pragma: no cover
     """The clipped torque u = min(max(u_cmd, −ū), ū) (NaN passes, as in numpy) and τ = Ψ u + w.
 
+    The compiled twin of :meth:`elbowsat.plants.base.Plant._actuate`, whose clip is the actuators'
+    (:func:`elbowsat.models.actuators.saturate`); ``lower``, ``limit`` and ``scale`` are copies of
+    −ū, ū and Ψ from :attr:`Plant.actuators <elbowsat.plants.base.Plant.actuators>`.
+
     Without a draw (``drawn`` false) w = 0 u first, as the numpy path writes it. Returns whether
     some |u_cmd_i| > ū_i.
     """

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from elbowsat._io import atomic_write, write_json
 from elbowsat.exceptions import RunFileError
+from elbowsat.models.actuators import at_bound as actuator_at_bound
 
 __all__ = [
     "DEFAULT_SETTLE_TOLERANCE",
@@ -133,7 +134,7 @@ class SimulationResult:
         norms = np.linalg.norm(p, axis=1) if p.size else np.zeros(0)
         finite = norms[np.isfinite(norms)]
         steps = self.steps
-        at_bound = np.abs(u) >= limit * (1.0 - 1e-9)
+        at_bound = actuator_at_bound(u, limit)  # the actuators' test, as the simulator counted it
         dt = float(self.meta.get("dt", 0.0))
         simulated = int(self.meta.get("simulated_steps", steps))  # more than steps with log_every > 1
         if "saturated_samples" in self.meta:  # counted over every sample by the simulator

@@ -27,7 +27,7 @@ from elbowsat._validation import format_choices
 from elbowsat._version import versions
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.base import Controller
-from elbowsat.exceptions import ElbowsatError, FeasibilityWarning, ScenarioError, ShapeError
+from elbowsat.exceptions import ActuatorError, ElbowsatError, FeasibilityWarning, ScenarioError
 from elbowsat.models.regressor import Regressor
 from elbowsat.models.robots import MIMIC_CHOICES, ROBOTS, Robot, load_robot
 from elbowsat.plants import Plant, build_plant
@@ -211,6 +211,7 @@ class Scenario:
 
         Raises:
             ScenarioError: When a vector's length does not match the robot.
+            ActuatorError: When ``plant.torque_limit`` or ``plant.input_scaling`` is invalid (named so).
             elbowsat.ElbowsatError: From the robot, the controller or its gains.
         """
         try:
@@ -221,8 +222,8 @@ class Scenario:
                 tip_frame=self.data.get("tip_frame"),
                 mimic=self.data.get("mimic_joints", "lock"),
             )
-        except ShapeError as exc:  # the override's length: name the scenario key
-            raise ScenarioError(f"plant.{exc}") from exc
+        except ActuatorError as exc:  # the override of ū, validated once by Actuators: name the scenario key
+            raise ActuatorError(f"plant.{exc}") from None
         traj = self.data["trajectory"]
         for key in ("q0", "qf"):
             if key in traj and len(traj[key]) != robot.nq:
@@ -231,12 +232,6 @@ class Scenario:
                     f" got {len(traj[key])}"
                 )
         plant_spec = self.data["plant"]
-        for key in ("torque_limit", "input_scaling"):
-            value = plant_spec.get(key)
-            if isinstance(value, list) and len(value) != robot.nv:
-                raise ScenarioError(
-                    f"plant.{key} must have {robot.nv} entries for {robot.name} (nv = {robot.nv}), got {len(value)}"
-                )
         for key in ("q0", "qf"):
             if key in traj:
                 _check_in_limits(robot, f"trajectory.{key}", traj[key])
@@ -254,7 +249,7 @@ class Scenario:
         plant = build_plant(robot, spec, self.data.get("sensor", {}), seed=self.seed, dt=self.dt)
         try:
             controller = CONTROLLERS[self.controller].from_options(
-                robot, dt=self.dt, torque_limit=robot.torque_limit, options=self.data["controller_options"], plant=plant
+                robot, dt=self.dt, torque_limit=robot.actuators, options=self.data["controller_options"], plant=plant
             )
         except (ValueError, TypeError, IndexError) as exc:
             if isinstance(exc, ElbowsatError):
@@ -321,10 +316,9 @@ class Scenario:
         The true plant's payload, armature and friction count; the controllers know none of them.
         """
         plant = setup.plant
-        capacity = np.asarray(plant.input_scaling) * np.asarray(plant.torque_limit)
         return assess(
             plant.model,
-            capacity,
+            plant.actuators.capacity,
             float(plant.disturbance),
             setup.trajectory,
             self.duration,

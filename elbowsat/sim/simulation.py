@@ -237,7 +237,7 @@ def simulate(
     qd_log, vd_log, ad_log, u_log, w_log = (buf[name] for name in ("q_d", "v_d", "a_d", "u", "w"))
     vc_log, delta_log, eta_log, th_log = (buf[name] for name in ("v_cmd", "delta", "eta", "theta_hat"))
     zeta_log, phi_log = buf["zeta_hat"], buf["Phi"]
-    limit = plant.torque_limit * (1.0 - 1e-9)  # |u_i| at its bound, as in SimulationResult.metrics
+    is_at_bound = plant.actuators.at_bound  # |u_i| at ū_i, the actuators' test (as in SimulationResult.metrics)
     saturated = np.zeros(nv, dtype=np.int64)
     saturated_any = 0
     violations = 0
@@ -286,7 +286,7 @@ def simulate(
                 eta_log[j], th_log[j] = state.eta, state.theta_hat
                 zeta_log[j], phi_log[j], w_log[j] = state.zeta_hat, state.Phi, step.w
                 if not dense:
-                    at_bound = np.abs(step.u) >= limit
+                    at_bound = is_at_bound(step.u)
                     saturated += at_bound
                     saturated_any += bool(at_bound.any())
                 violations += step.violated
@@ -315,7 +315,7 @@ def simulate(
             j += 1
         _derived_rows(buf, j, controller, Lambda, copy_state=ideal)
         if dense:
-            at_bound = np.abs(u_log[:j]) >= limit
+            at_bound = is_at_bound(u_log[:j])
             saturated = at_bound.sum(axis=0)
             saturated_any = int(at_bound.any(axis=1).sum())
     wall = time.perf_counter() - tic

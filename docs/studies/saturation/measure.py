@@ -15,8 +15,8 @@ import numpy as np
 import pinocchio as pin
 
 from elbowsat.controllers.adaptive.model_reference import lemma1_gain
-from elbowsat.controllers.adaptive.saturation import saturate
 from elbowsat.controllers.adaptive.sliding import sliding_errors
+from elbowsat.models.actuators import saturate
 from elbowsat.sim import Scenario, Setup
 from elbowsat.sim.result import SimulationResult
 from studies.saturation.config import ETA_WINDOW, P_EARLY, P_FLOOR, P_LATE

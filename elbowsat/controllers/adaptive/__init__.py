@@ -4,7 +4,6 @@
   controller: one sample of (4)–(28) and its state;
 - ``literal.py``: ``literal``, the law as printed (a subclass that breaks the loop as the paper does);
 - ``sliding.py``: the errors p, r, ω of (4), (5), (7), shared by every controller with a Λ;
-- ``saturation.py``: the saturation (15) and its deficit δ (17), shared by every controller;
 - ``model_reference.py``: the model reference (16) and Lemma 1's bound;
 - ``robust.py``: the robust term, Φ of (24), ε and the term of (26), ζ̄, and (28);
 - ``loop.py``: the implicit part of a sample, the loop (24)–(26), (15)–(17) solved and the step of
@@ -13,8 +12,8 @@
 - ``kernel.py``: the numba twins of those functions, and one compiled sample;
 - ``compiled.py``: update() through that kernel (imported, with numba, only when a controller uses it).
 
-This file imports nothing, so that :mod:`elbowsat.controllers.base` can import the saturation (15)
-without importing the controller that subclasses it. Import the controller from
+The saturation (15) is the actuators' clip, :func:`elbowsat.models.actuators.saturate`, which the
+plant applies too (one owner of ū). This file imports nothing. Import the controller from
 :mod:`elbowsat.controllers` or from :mod:`elbowsat`.
 """
 

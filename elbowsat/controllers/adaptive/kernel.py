@@ -80,7 +80,7 @@ def sliding_errors(a, b, v, v_d, a_d, Lambda, work):  # pragma: no cover
 
 @njit(cache=True)
 def saturate(x, limit):  # pragma: no cover
-    """Saturation (15) of one entry, in N·m; NaN stays NaN, as with numpy's minimum/maximum."""
+    """Saturation (15) of one entry, in N·m (twin of ``elbowsat.models.actuators.saturate``); NaN stays NaN."""
     if x >= limit:
         return limit
     if x <= -limit:

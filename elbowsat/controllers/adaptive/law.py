@@ -57,6 +57,7 @@ from elbowsat.controllers.kernels import compiling, resolve_kernel
 from elbowsat.controllers.sampling import GAMMA_TUNABLE, K_TUNABLE, LAMBDA_TUNABLE
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import NonFiniteError
+from elbowsat.models.actuators import Actuators
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.regressor import Regressor, make_regressor
 from elbowsat.models.robots import Robot
@@ -122,7 +123,7 @@ class AdaptiveSaturatedController(Controller):
         model: Robot | pin.Model,
         *,
         dt: float = 0.001,
-        torque_limit: ArrayLike | None = None,
+        torque_limit: ArrayLike | Actuators | None = None,
         gains: AdaptiveSaturatedGains | None = None,
         regressor: str | Regressor = "base",
         nominal: pin.Model | None = None,

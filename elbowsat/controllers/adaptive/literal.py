@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from elbowsat.controllers.adaptive.law import AdaptiveSaturatedController
 from elbowsat.controllers.adaptive.loop import LoopSolution
 from elbowsat.controllers.adaptive.model_reference import ReferenceMaps
-from elbowsat.controllers.adaptive.saturation import saturate
+from elbowsat.models.actuators import saturate
 
 __all__ = ["LiteralAdaptiveSaturatedController"]
 

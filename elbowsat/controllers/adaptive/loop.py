@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from elbowsat.controllers.adaptive.constants import REST_TOLERANCE, LawConstants
 from elbowsat.controllers.adaptive.model_reference import ModelReference, ReferenceMaps
 from elbowsat.controllers.adaptive.robust import norm, robust_control, robust_signal, zeta_bound
-from elbowsat.controllers.adaptive.saturation import saturate
+from elbowsat.models.actuators import saturate
 
 __all__ = ["LoopSolution", "NextState", "back_at_rest", "fixed_point", "implicit_step", "solve_loop"]
 
