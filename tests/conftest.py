@@ -3,6 +3,9 @@
 The analytic elbow is typed from the paper, eq. (53) with Table 1, with the corrected C of
 ERRATA 1 and the corrected regressor of ERRATA 2. It is the independent truth that the
 Pinocchio-based code is checked against.
+
+The replay tests (``tests/test_replay_*.py``) share the runs and pages at the end of this file, each
+made once per session; their helpers are in ``tests/replay_helpers.py``.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 import pytest
+from replay_helpers import SHORT, _arm_without_meshes
 
 import elbowsat
 from elbowsat.sweep.timing import TIMING_COLUMNS as SWEEP_TIMING_COLUMNS
@@ -279,3 +283,59 @@ def rotor(tmp_path_factory: pytest.TempPathFactory) -> elbowsat.Robot:
     path = tmp_path_factory.mktemp("rotor") / "rotor.urdf"
     path.write_text(ROTOR_URDF)
     return elbowsat.load_robot(str(path))
+
+
+# --- replays: the runs and pages that tests/test_replay_*.py share -----------------------------
+
+
+@pytest.fixture(scope="session")
+def run_dir(tmp_path_factory) -> Path:
+    """A 1 s Section 4 run of the elbow, saved as `elbowsat simulate` saves it."""
+    folder = tmp_path_factory.mktemp("replay") / "run"
+    elbowsat.Scenario.from_dict(SHORT).run().save(folder)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def comparison_dir(tmp_path_factory) -> Path:
+    """A 1 s comparison of three controllers on the elbow."""
+    from elbowsat.compare import compare  # on first use, as elbowsat itself imports it
+
+    folder = tmp_path_factory.mktemp("replay") / "cmp"
+    compare(elbowsat.Scenario.from_dict(SHORT), ["proposed", "slotine-li", "oracle"], folder, workers=2)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def page(run_dir, tmp_path_factory) -> Path:
+    return elbowsat.replay(run_dir, html=tmp_path_factory.mktemp("page") / "replay.html")
+
+
+@pytest.fixture(scope="session")
+def comparison_page(comparison_dir, tmp_path_factory) -> Path:
+    return elbowsat.replay(comparison_dir, html=tmp_path_factory.mktemp("page") / "comparison.html")
+
+
+@pytest.fixture(scope="session")
+def arms_without_meshes(tmp_path_factory) -> dict[str, Path]:
+    """Pages of a 10 cm and a 10 m arm whose meshes are missing."""
+    pages = {}
+    for name, length in (("tiny", 0.05), ("big", 5.0)):
+        run = _arm_without_meshes(tmp_path_factory.mktemp(name) / "arm", length)
+        with pytest.warns(UserWarning) as caught:
+            pages[name] = elbowsat.replay(run, html=run.parent / f"{name}.html")
+        assert any("no meshes" in str(warning.message) for warning in caught)
+    return pages
+
+
+@pytest.fixture(scope="session")
+def panda_pages(tmp_path_factory) -> dict[str, Path]:
+    """A 0.6 s Panda run with its visual meshes: its page, and a page of it under 8 controllers' names."""
+    folder = tmp_path_factory.mktemp("panda")
+    run = elbowsat.Scenario.from_dict({"robot": "panda", "duration": 0.6}).run()
+    names = ["proposed", "sadegh-horowitz", "slotine-li", "computed-torque", "pd-gravity", "oracle", "literal"]
+    names.append("pid-antiwindup")  # the default Panda comparison without the mpc extra: 8 robots
+    return {
+        "single": elbowsat.replay(run, html=folder / "panda.html"),
+        "comparison": elbowsat.replay(dict.fromkeys(names, run), html=folder / "cmp.html"),
+    }

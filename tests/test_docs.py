@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 #: Python blocks not run here, by (file name, first line), with the reason.
 NOT_RUN = {
-    ("replay.md", "import elbowsat"): "needs a run folder and starts a meshcat server (tests/test_replay.py)",
+    ("replay.md", "import elbowsat"): "needs a run folder and starts a meshcat server (tests/test_replay_*.py)",
     (
         "sweep.md",
         "from elbowsat.sweep import load_sweep, load_table, run_sweep",
