@@ -259,7 +259,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from elbowsat.sim.commands import compare_command
+    from elbowsat.compare.command import compare_command
 
     return compare_command(args)
 

@@ -19,13 +19,14 @@ from typing import Any
 import pytest
 from conftest import child_env
 
-from elbowsat.benchmark import load_benchmark, load_gains, run_benchmark
+from elbowsat.benchmark import load_benchmark, run_benchmark
 from elbowsat.benchmark.objective import NOT_SETTLED_FACTOR
 from elbowsat.benchmark.run import RESULTS_FILE
 from elbowsat.benchmark.tasks import base_scenario, draw_tasks
 from elbowsat.cli import main
 from elbowsat.exceptions import ElbowsatWarning
 from elbowsat.sim import Scenario
+from elbowsat.sim.gains_file import load_gains
 from elbowsat.sweep import load_sweep
 
 TINY = """

@@ -318,7 +318,7 @@ def test_replay_md_states_the_default_panda_comparison():
 
 
 def test_package_lookup_is_described_alike():
-    """bring-your-own-urdf.md and replay.md give the one rule of elbowsat.viz.meshes, in its order."""
+    """bring-your-own-urdf.md and replay.md give the one rule of elbowsat.models.meshes, in its order."""
     for name in ("bring-your-own-urdf.md", "replay.md"):
         text = " ".join(_doc(name).split())
         places = [
@@ -340,7 +340,7 @@ def test_api_md_reference_names_each_entry_once():
 
 
 def test_the_generic_default_disturbance_is_stated_as_computed():
-    from elbowsat.controllers.gains import smallest_effective_inertia
+    from elbowsat.models.effective_inertia import smallest_effective_inertia
     from elbowsat.sim.scenario import DEFAULT_DISTURBANCE_ACCELERATION, default_disturbance
 
     for name in ("scenarios.md", "bring-your-own-urdf.md"):

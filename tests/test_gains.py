@@ -27,7 +27,7 @@ def test_vector_gains_are_read_only():
         gains.K[0] = 100.0
 
 
-def test_paper_gains_are_section4_and_live_in_its_scenario_file():
+def test_paper_gains_are_section4_and_the_shipped_scenario_spells_out_the_same():
     g = AdaptiveSaturatedGains.paper()
     np.testing.assert_array_equal(g.K, [15.0, 3.0])
     assert float(g.Lambda) == 1.0 and float(g.Gamma) == 0.2 and float(g.Psi0) == 1.0
@@ -200,7 +200,7 @@ def test_unknown_gain_keyword_is_rejected():
 
 def test_smallest_effective_inertia_of_the_elbow(elbow, analytic_elbow):
     """1/(D⁻¹)_ii from eq. (53) is smallest at cos q2 = ±1; 60 × it is the paper's K ≈ (15, 3)."""
-    from elbowsat.controllers.gains import smallest_effective_inertia
+    from elbowsat.models.effective_inertia import smallest_effective_inertia
 
     t1, t2, t3 = analytic_elbow.theta[:3]
     det_min = t1 * t3 - t3**2 - t2**2  # det D at cos² q2 = 1

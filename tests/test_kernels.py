@@ -1,4 +1,4 @@
-"""The kernel choice and the compile notice (controllers/kernels.py)."""
+"""The kernel choice and the compile notice (kernels.py)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from elbowsat.controllers import kernels
+from elbowsat import kernels
 
 
 @pytest.fixture

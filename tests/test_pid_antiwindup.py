@@ -10,9 +10,9 @@ from hypothesis import strategies as st
 
 import elbowsat
 from elbowsat.controllers import CONTROLLERS
-from elbowsat.controllers.gains import smallest_effective_inertia
 from elbowsat.controllers.pid_antiwindup import PIDAntiWindupController, PIDGains
 from elbowsat.exceptions import ElbowsatError, InvalidGainError, ScenarioError
+from elbowsat.models.effective_inertia import smallest_effective_inertia
 from elbowsat.models.inertial import scaled_model
 
 DT = 0.001

@@ -24,8 +24,8 @@ from elbowsat.controllers import AdaptiveSaturatedController, AdaptiveSaturatedG
 from elbowsat.controllers.adaptive import law
 from elbowsat.controllers.adaptive.constants import REST_TOLERANCE, LawConstants
 from elbowsat.controllers.adaptive.loop import back_at_rest
-from elbowsat.controllers.kernels import KERNEL_VARIABLE, resolve_kernel
 from elbowsat.exceptions import KernelError, MissingExtraError, NonFiniteError
+from elbowsat.kernels import KERNEL_VARIABLE, resolve_kernel
 from elbowsat.sim import Scenario, load_scenario
 from elbowsat.sim.simulation import simulate
 
@@ -244,7 +244,7 @@ def test_kernel_selection(monkeypatch, elbow):
         AdaptiveSaturatedController(elbow)
     monkeypatch.delenv(KERNEL_VARIABLE)
     assert resolve_kernel() == "numba"
-    from elbowsat.controllers import kernels
+    from elbowsat import kernels
 
     monkeypatch.setattr(kernels, "numba_available", lambda: False)  # as on a machine without the extra
     assert resolve_kernel() == "numpy"

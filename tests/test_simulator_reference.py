@@ -67,7 +67,7 @@ def environment() -> dict[str, str]:
         cpu = str(binding.get_host_cpu_name())
     except ImportError:
         cpu = platform.processor() or "unknown"
-    compiled = os.environ.get("ELBOWSAT_KERNEL", "auto") != "numpy" and elbowsat.controllers.kernels.numba_available()
+    compiled = os.environ.get("ELBOWSAT_KERNEL", "auto") != "numpy" and elbowsat.kernels.numba_available()
     return {
         "python": platform.python_version(),
         "machine": platform.machine(),

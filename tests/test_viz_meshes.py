@@ -1,4 +1,4 @@
-"""Mesh URIs of URDFs given by path: ``package://`` resolved as ROS would (elbowsat.viz.meshes)."""
+"""Mesh URIs of URDFs given by path: ``package://`` resolved as ROS would (elbowsat.models.meshes)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from elbowsat.models.meshes import mesh_uris, missing_meshes, package_dirs, resolve_mesh
 from elbowsat.models.robots import example_robot_data_dir
-from elbowsat.viz.meshes import mesh_uris, missing_meshes, package_dirs, resolve_mesh
 
 URDF = """<?xml version="1.0"?>
 <robot name="arm">

@@ -29,7 +29,7 @@ class BenchmarkRecord(NamedTuple):
         saturated_fraction: Fraction of samples in which a bound binds (δ ≠ 0).
         sim_seconds: Simulated time of each real-time-factor run, in s.
         scenario: ``"default"`` or ``"binding"`` (the robot's ``<robot>_binding`` scenario).
-        kernel: ``"numba"`` or ``"numpy"`` (:mod:`elbowsat.controllers.kernels`).
+        kernel: ``"numba"`` or ``"numpy"`` (:mod:`elbowsat.kernels`).
         full_path_fraction: Fraction of samples on the full path (model reference (16) and loop solve).
         shortcut_us: update() on the samples that take the shortcut.
         binding_us: update() on the samples where a bound binds.

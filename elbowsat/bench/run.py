@@ -41,7 +41,7 @@ from elbowsat.bench.record import BenchmarkRecord
 from elbowsat.bench.sim_step import time_steps
 from elbowsat.controllers.adaptive.law import AdaptiveSaturatedController
 from elbowsat.controllers.adaptive.sliding import sliding_errors
-from elbowsat.controllers.kernels import KERNEL_VARIABLE
+from elbowsat.kernels import KERNEL_VARIABLE
 from elbowsat.sim import Scenario, load_scenario
 from elbowsat.sim.simulation import simulate
 

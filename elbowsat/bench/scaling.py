@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from elbowsat.bench.timing import Timing, clock_overhead_ns, per_call_ns
 from elbowsat.controllers.adaptive.law import AdaptiveSaturatedController
-from elbowsat.controllers.kernels import numba_available
+from elbowsat.kernels import numba_available
 
 __all__ = ["DEFAULT_SIZES", "ScalingRecord", "format_scaling", "run_scaling", "serial_chain"]
 

@@ -9,15 +9,14 @@ From the command line, ``elbowsat benchmark SPEC.toml --out DIR``; from Python::
 
 The modules, one concept each: :mod:`~elbowsat.benchmark.spec` (the file), :mod:`~elbowsat.benchmark.tasks`
 (the random moves and plants, their regimes), :mod:`~elbowsat.benchmark.objective` (a run's cost),
-:mod:`~elbowsat.benchmark.tuning` (optuna, the same budget for all), :mod:`~elbowsat.benchmark.gains_file`
-(``tuned/<robot>/<controller>.toml`` and ``--gains``), :mod:`~elbowsat.benchmark.scoring` (ratios to the
-optimum), :mod:`~elbowsat.benchmark.stats` (bootstrap intervals, paired tests),
+:mod:`~elbowsat.benchmark.tuning` (optuna, the same budget for all), :mod:`~elbowsat.benchmark.scoring`
+(ratios to the optimum), :mod:`~elbowsat.benchmark.stats` (bootstrap intervals, paired tests),
 :mod:`~elbowsat.benchmark.report` (``report.md``), :mod:`~elbowsat.benchmark.run` (the whole benchmark)
-and :mod:`~elbowsat.benchmark.command` (the CLI). optuna is imported only when tuning runs; the
-figures are in :mod:`elbowsat.viz.benchmark`.
+and :mod:`~elbowsat.benchmark.command` (the CLI). The tuned gains it writes,
+``tuned/<robot>/<controller>.toml``, are the files that ``--gains`` reads (:mod:`elbowsat.sim.gains_file`).
+optuna is imported only when tuning runs; the figures are in :mod:`elbowsat.viz.benchmark`.
 """
 
-from elbowsat.benchmark.gains_file import GainsFile, load_gains, save_gains
 from elbowsat.benchmark.run import BenchmarkResult, run_benchmark
 from elbowsat.benchmark.spec import BenchmarkSpec, load_benchmark
 from elbowsat.benchmark.tasks import Task
@@ -25,10 +24,7 @@ from elbowsat.benchmark.tasks import Task
 __all__ = [
     "BenchmarkResult",
     "BenchmarkSpec",
-    "GainsFile",
     "Task",
     "load_benchmark",
-    "load_gains",
     "run_benchmark",
-    "save_gains",
 ]

@@ -24,7 +24,6 @@ from typing import Any
 
 from elbowsat._io import remove_entries, write_json
 from elbowsat._version import versions
-from elbowsat.benchmark.gains_file import GainsFile, save_gains
 from elbowsat.benchmark.report import FIGURES_DIR, REPORT_FILE, write_report
 from elbowsat.benchmark.scoring import score_tasks, summarize_scores
 from elbowsat.benchmark.spec import BenchmarkSpec, load_benchmark
@@ -33,6 +32,7 @@ from elbowsat.benchmark.tuning import Searched, tune
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.tunable import default_value
 from elbowsat.exceptions import BenchmarkError, ElbowsatError
+from elbowsat.sim.gains_file import GainsFile, save_gains
 from elbowsat.sweep import Backend, SweepSpec, load_sweep, load_table, make_backend, run_sweep
 
 __all__ = ["SPEC_FILE", "BenchmarkResult", "run_benchmark"]

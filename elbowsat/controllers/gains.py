@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -12,12 +14,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._validation import as_vector, readonly
 from elbowsat.exceptions import InvalidGainError, SamplingMarginWarning, ShapeError
+from elbowsat.models.effective_inertia import joint_names
 from elbowsat.models.regressor import Regressor
 
-__all__ = ["PAPER_SCENARIO", "AdaptiveSaturatedGains", "gain_values", "smallest_effective_inertia"]
+__all__ = ["PAPER_GAINS", "AdaptiveSaturatedGains", "gain_values"]
 
-#: The shipped scenario whose ``[controller]`` table holds the paper's Section 4 gains.
-PAPER_SCENARIO = "planar_elbow"
+#: The paper's Section 4 gains that differ from the defaults of :class:`AdaptiveSaturatedGains`.
+PAPER_GAINS: Mapping[str, Any] = MappingProxyType(
+    {"Lambda": 1.0, "K": (15.0, 3.0), "Gamma": 0.2, "k2": 0.03, "k3": 5.0, "theta_hat0_scale": 0.5}
+)
 #: Leakage rate Γ k2 of (27) in Section 4 (Γ = 0.2, k2 = 0.03), in 1/s; kept by the defaults.
 _PAPER_LEAKAGE_RATE = 0.2 * 0.03
 #: Leakage k2 k3 of ζ̂ in (28) in Section 4 (k2 = 0.03, k3 = 5), in 1/s; kept by the defaults.
@@ -129,14 +134,13 @@ class AdaptiveSaturatedGains:
 
     @classmethod
     def paper(cls, **overrides: Any) -> AdaptiveSaturatedGains:
-        """The gains of Section 4, as the shipped ``planar_elbow`` scenario's ``[controller]`` table holds them.
+        """The gains of Section 4: :data:`PAPER_GAINS` over the defaults of the others.
 
         Λ = I, K = diag(15, 3), Γ = 0.2 I, Ψ0 = I, k1..k5 = 1, 0.03, 5, 2, 0.1, b = 2, θ̂(0) = 0.5 θ.
-        They are the elbow's own (K has two entries).
+        They are the elbow's own (K has two entries). The shipped ``planar_elbow`` scenario spells
+        the same values out in its ``[controller]`` table (``tests/test_gains.py`` holds the two equal).
         """
-        table = _paper_table()
-        table.update(overrides)
-        return cls(**table)
+        return cls(**{**PAPER_GAINS, **overrides})
 
     @property
     def complete(self) -> bool:
@@ -187,7 +191,7 @@ class AdaptiveSaturatedGains:
         if not (np.isfinite(dt) and dt > 0):
             raise InvalidGainError(f"dt must be a positive period in s, got {dt}")
         regressor = regressor if regressor is not None else make_regressor(model, "base")
-        names = sampling.joint_names(model)
+        names = joint_names(model)
         scales = sampling.gain_scales(model, regressor)
         values = self.given()
         if not self.complete:
@@ -263,29 +267,3 @@ def broadcast(value: Any, size: int, name: str) -> NDArray[np.float64]:
             f" give {name} = {float(array.ravel()[0]) if array.size else 1.0:g} for the same value everywhere"
         )
     return readonly(as_vector(array, size, name))
-
-
-def smallest_effective_inertia(model: pin.Model) -> NDArray[np.float64]:
-    """Min over configurations of 1 / (D⁻¹(q))_ii for each joint i, shape (nv,), in kg·m² (revolute).
-
-    The configurations are deterministic Halton points in the joint ranges
-    (:func:`~elbowsat.controllers.sampling.gain_scales`).
-    """
-    from elbowsat.controllers.sampling import gain_scales
-
-    return gain_scales(model).m_min
-
-
-def _paper_table() -> dict[str, Any]:
-    """The ``[controller]`` table of the shipped Section 4 scenario, without its ``name``."""
-    import importlib.resources
-    import sys
-
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover
-        import tomli as tomllib
-    text = (importlib.resources.files("elbowsat") / "scenarios" / f"{PAPER_SCENARIO}.toml").read_text(encoding="utf-8")
-    table = dict(tomllib.loads(text)["controller"])
-    table.pop("name", None)
-    return table

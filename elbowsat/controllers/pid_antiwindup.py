@@ -15,7 +15,7 @@ period. While the bound binds, δ ≠ 0 bleeds I back at the rate 1/T_t. Conditi
 it further into the bound; ``"none"`` integrates always (for study: it winds up).
 
 Gains from the model, sampling-aware (:class:`PIDGains`): with m_i the smallest effective inertia
-of joint i (:func:`~elbowsat.controllers.gains.smallest_effective_inertia`, the URDF's model) and
+of joint i (:func:`~elbowsat.models.effective_inertia.smallest_effective_inertia`, the URDF's model) and
 dt the control period,
 
 .. math::
@@ -48,10 +48,11 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from elbowsat.controllers.base import Controller
-from elbowsat.controllers.gains import gain_values, smallest_effective_inertia
+from elbowsat.controllers.gains import gain_values
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import InvalidGainError
 from elbowsat.models.actuators import Actuators
+from elbowsat.models.effective_inertia import smallest_effective_inertia
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.robots import Robot
 

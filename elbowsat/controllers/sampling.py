@@ -61,6 +61,7 @@ from numpy.typing import NDArray
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import InvalidGainError
 from elbowsat.models.configurations import configuration_from_unit, halton_points
+from elbowsat.models.effective_inertia import SAMPLES, effective_inertias
 from elbowsat.models.regressor import Regressor
 
 __all__ = [
@@ -74,7 +75,6 @@ __all__ = [
     "GainScales",
     "default_gains",
     "gain_scales",
-    "joint_names",
     "margin_warnings",
 ]
 
@@ -93,8 +93,6 @@ LAMBDA_MARGIN = 0.05
 #: largest Δt ω_a of the adaptation loop.
 GAMMA = 3.0
 GAMMA_MARGIN = 0.5
-#: States over which the scales are taken.
-SAMPLES = 64
 #: A gain on a margin to rounding (the rule's own, given back) does not break it.
 _SLACK = 1.0 + 1e-9
 
@@ -157,6 +155,9 @@ class GainScales(NamedTuple):
 def gain_scales(model: pin.Model, regressor: Regressor | None = None, samples: int = SAMPLES) -> GainScales:
     """The effective inertias of ``model`` and its regressor's scale, over deterministic Halton states.
 
+    The configurations are those of :func:`~elbowsat.models.effective_inertia.effective_inertias`;
+    each state adds q̇ = ω and ω̇ in [−1, 1] (rad/s, rad/s²) from the next 2 nv Halton coordinates.
+
     Args:
         model: Pinocchio model (the URDF's parameters: the controller's prior).
         regressor: The controller's regressor; None skips the adaptation scale.
@@ -166,34 +167,19 @@ def gain_scales(model: pin.Model, regressor: Regressor | None = None, samples: i
         InvalidGainError: If D(q) is singular at a sampled configuration (a joint that carries no
             inertia), naming the joint.
     """
-    data = model.createData()
+    inertias = effective_inertias(model, samples)
     nv = model.nv
-    minv = np.empty((samples, nv, nv))
     Ys = []
-    for k, unit in enumerate(halton_points(3 * nv, samples)):
-        q = configuration_from_unit(model, unit[:nv])
-        upper = np.array(pin.computeMinverse(model, data, q))
-        minv[k] = np.triu(upper) + np.triu(upper, 1).T
-        if regressor is not None:
+    if regressor is not None:
+        for unit in halton_points(3 * nv, samples):  # its first nv coordinates are the configurations'
+            q = configuration_from_unit(model, unit[:nv])
             v = 2.0 * unit[nv : 2 * nv] - 1.0  # [rad/s]
             a = 2.0 * unit[2 * nv :] - 1.0  # [rad/s²]
             Ys.append(np.asarray(regressor(q, v, v, a), dtype=float).reshape(nv, -1))
-    diagonal = np.diagonal(minv, axis1=1, axis2=2)
-    bad = ~(np.isfinite(diagonal).all(axis=0) & (diagonal > 0).all(axis=0))
-    if bad.any():
-        names = joint_names(model)
-        joints = list(dict.fromkeys(names[i] for i in _inertialess_coordinates(model)))
-        which = ", ".join(repr(name) for name in joints) if joints else "some joint"
-        plural = "joints" if len(joints) > 1 else "joint"
-        raise InvalidGainError(
-            f"the inertia matrix D(q) is singular for {plural} {which}: the links moved carry no inertia;"
-            " give them mass and inertia in the URDF, or lock the joint (locked_joints)"
-        )
-    effective = 1.0 / diagonal
     return GainScales(
-        m_min=effective.min(axis=0),
-        m_max=effective.max(axis=0),
-        minv=minv,
+        m_min=inertias.m_min,
+        m_max=inertias.m_max,
+        minv=inertias.minv,
         Y=np.stack(Ys) if Ys else np.zeros((0, nv, 0)),
     )
 
@@ -287,30 +273,3 @@ def margin_warnings(
                 f" adaptation may diverge; use Gamma ≤ {largest:.3g}"
             )
     return out
-
-
-def _inertialess_coordinates(model: pin.Model) -> list[int]:
-    """The velocity coordinates in the null space of D(q) at the Halton configurations.
-
-    A joint whose links carry no inertia about its axis spans a direction u with uᵀ D u = 0; the
-    coordinates where such directions are not zero are the joints to name.
-    """
-    data = model.createData()
-    found: set[int] = set()
-    for unit in halton_points(model.nv, 8):
-        q = configuration_from_unit(model, unit)
-        D = np.array(pin.crba(model, data, q))
-        D = np.triu(D) + np.triu(D, 1).T
-        values, vectors = np.linalg.eigh(D)
-        scale = max(float(np.abs(values).max()), 1e-300)
-        null = vectors[:, values <= 1e-12 * scale]
-        found.update(int(i) for i in np.flatnonzero((np.abs(null) > 1e-6).any(axis=1)))
-    return sorted(found)
-
-
-def joint_names(model: pin.Model) -> list[str]:
-    """One name per velocity coordinate (a joint with several gets its name once per coordinate)."""
-    names = []
-    for j in range(1, model.njoints):
-        names.extend([str(model.names[j])] * int(model.nvs[j]))
-    return names

@@ -174,7 +174,7 @@ class Robot:
     def _load_geometry(self, kind: pin.GeometryType) -> pin.GeometryModel:
         key = str(kind)
         if key not in self._geometry:
-            from elbowsat.viz.meshes import package_dirs  # the one package:// rule, the replay's too
+            from elbowsat.models.meshes import package_dirs  # the one package:// rule, the replay's too
 
             full = pin.buildModelFromUrdf(str(self.urdf_path))
             dirs = [str(d) for d in (*self.package_dirs, *package_dirs(self.urdf_path))]

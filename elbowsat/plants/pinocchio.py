@@ -29,8 +29,8 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from elbowsat._signals import PeriodInterrupted
-from elbowsat.controllers.gains import smallest_effective_inertia
-from elbowsat.controllers.kernels import compiling, resolve_kernel
+from elbowsat.kernels import compiling, resolve_kernel
+from elbowsat.models.effective_inertia import smallest_effective_inertia
 from elbowsat.plants.base import MAX_SUBSTEPS, STOP_CHECK_EVERY, Plant, friction_torque
 from elbowsat.plants.end_stop import EndStops, check_end_stops
 

@@ -365,7 +365,7 @@ def default_disturbance(model: pin.Model) -> float:
     sampled law at 1 kHz can hold still; scaled by the inertia it disturbs every arm as it disturbs the
     elbow. Give ``plant.disturbance`` to set it.
     """
-    from elbowsat.controllers.gains import smallest_effective_inertia
+    from elbowsat.models.effective_inertia import smallest_effective_inertia
 
     return min(0.01, DEFAULT_DISTURBANCE_ACCELERATION * float(np.min(smallest_effective_inertia(model))))
 

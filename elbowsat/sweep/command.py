@@ -17,8 +17,8 @@ def _with_gains(spec: Any, path: Path) -> Any:
     """The sweep with a ``--gains`` file's keys for its controller (refused for another robot or controller)."""
     import dataclasses
 
-    from elbowsat.benchmark.gains_file import load_gains
     from elbowsat.sim import Scenario
+    from elbowsat.sim.gains_file import load_gains
 
     gains = load_gains(path)
     gains.check_among(Scenario.from_dict(spec.base, controller=spec.controllers[0]).robot, spec.controllers)

@@ -15,7 +15,7 @@ from a file. Open it as ``page.html#t=2.5`` to hold the run at t = 2.5 s.
 The runs, their robots and their meshes are found by :mod:`elbowsat.viz.runs`. A URDF whose
 meshes cannot be found is drawn with spheres at its joints and cylinders between them, with a
 warning that names the missing file. ``package://`` URIs resolve as ROS would
-(:mod:`elbowsat.viz.meshes`). meshcat is imported only when a replay is asked for.
+(:mod:`elbowsat.models.meshes`). meshcat is imported only when a replay is asked for.
 """
 
 from __future__ import annotations

@@ -20,9 +20,9 @@ from typing import TYPE_CHECKING, NamedTuple
 import pinocchio as pin
 
 from elbowsat.exceptions import ElbowsatError, ReplayError, RunFileError
+from elbowsat.models import meshes as mesh_files
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.sim.result import RUN_FILE, SimulationResult, load_result
-from elbowsat.viz import meshes as mesh_files
 from elbowsat.viz.shapes import node_name
 
 if TYPE_CHECKING:
@@ -176,7 +176,7 @@ def chosen_mesh(robot: Robot, mesh: str, robots: int) -> str:
 def mesh_geometry(robot: Robot, mesh: str, cache: dict[tuple[int, str], pin.GeometryModel]) -> pin.GeometryModel:
     """The meshes to draw for ``robot``: visual, collision, or none (an empty model), with a warning if missing.
 
-    ``package://`` URIs are resolved by :mod:`elbowsat.viz.meshes` (ROS_PACKAGE_PATH,
+    ``package://`` URIs are resolved by :mod:`elbowsat.models.meshes` (ROS_PACKAGE_PATH,
     example-robot-data's share folder, the URDF's ancestors). A mesh file that resolves to no file
     is named in the warning, and the robot is drawn with spheres and cylinders.
     """

@@ -53,10 +53,10 @@ from elbowsat.controllers.adaptive.model_reference import ModelReference, Refere
 from elbowsat.controllers.adaptive.sliding import sliding_errors
 from elbowsat.controllers.base import Controller, ControllerState
 from elbowsat.controllers.gains import AdaptiveSaturatedGains
-from elbowsat.controllers.kernels import compiling, resolve_kernel
 from elbowsat.controllers.sampling import GAMMA_TUNABLE, K_TUNABLE, LAMBDA_TUNABLE
 from elbowsat.controllers.tunable import Tunable
 from elbowsat.exceptions import NonFiniteError
+from elbowsat.kernels import compiling, resolve_kernel
 from elbowsat.models.actuators import Actuators
 from elbowsat.models.inertial import scaled_model
 from elbowsat.models.regressor import Regressor, make_regressor
@@ -89,7 +89,7 @@ class AdaptiveSaturatedController(Controller):
             :class:`~elbowsat.models.regressor.Regressor`.
         nominal: Nominal model for D0 and C0; default: the model with its inertial parameters
             multiplied by ``gains.nominal_scale``.
-        kernel: ``"auto"``, ``"numba"`` or ``"numpy"`` (:mod:`elbowsat.controllers.kernels`); None
+        kernel: ``"auto"``, ``"numba"`` or ``"numpy"`` (:mod:`elbowsat.kernels`); None
             reads ``$ELBOWSAT_KERNEL`` (default ``"auto"``: numba when installed). Same torques either
             way, within the tolerance of :mod:`~elbowsat.controllers.adaptive.kernel`.
 

@@ -1,7 +1,9 @@
-"""Which implementation of ``proposed``'s per-sample math runs: the numba kernel or numpy.
+"""Which implementation runs ``proposed``'s per-sample math and the Pinocchio plant's step: numba or numpy.
 
-The choice is made when a controller is built, from its ``kernel`` argument or, when that is
-None, from the environment variable :data:`KERNEL_VARIABLE`:
+It sits at the top of the package, beside the subpackages, because both the controllers and the
+plants choose by it (neither imports the other). The choice is made when a controller or a plant is
+built, from its ``kernel`` argument or, when that is None, from the environment variable
+:data:`KERNEL_VARIABLE`:
 
 - ``"auto"`` (default): the compiled kernel (:mod:`elbowsat.controllers.adaptive.kernel`, and the
   Pinocchio plant's :mod:`elbowsat.plants.rk4_kernel`) when numba is installed
