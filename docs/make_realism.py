@@ -105,7 +105,7 @@ def timing(repeats: int = 1000, blocks: int = 9, runs: int = 3) -> dict[str, flo
     for _ in range(runs):
         for engine, (scenario, setup) in setups.items():
             result = scenario.run(setup=setup)
-            rtf[engine] = max(rtf[engine], float(result.meta["real_time_factor"]))
+            rtf[engine] = max(rtf[engine], float(result.info.real_time_factor))
     setup = setups["mujoco"][1]
     model = setup.robot.model
     reg = model.createData()

@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
 
     scenario = elbowsat.Scenario.from_dict({"controller": {"regressor": "paper"}})
     result = scenario.run()
-    theta_hat = result.series["theta_hat"]  # (steps, 5): the θ̂ each sample used
+    theta_hat = result.theta_hat  # (steps, 5): the θ̂ each sample used
     robot = elbowsat.load_robot(scenario.robot)
     theta = elbowsat.ElbowPaperRegressor(robot.model).parameters(robot.model)
 

@@ -110,7 +110,7 @@ def _save_run(folder: Path, robot: str, q: np.ndarray, q_d: np.ndarray, dt: floa
         "torque_limit": [10.0] * nv,
         "scenario": {"robot": robot},
     }
-    elbowsat.SimulationResult(series=series, meta={**info, **meta}).save(folder)
+    elbowsat.SimulationResult.from_arrays(series, elbowsat.RunInfo.from_dict({**info, **meta})).save(folder)
     return folder
 
 

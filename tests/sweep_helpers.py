@@ -22,11 +22,11 @@ CRASH_PAYLOAD = 1.5
 
 def peaks(scenario: Scenario, result: SimulationResult) -> dict[str, Any]:
     """The peak |u_i| per joint, ‖p‖ at the last sample and the sample count, from the series."""
-    u, p = result.series["u"], result.series["p"]
+    u, p = result.u, result.p
     return {
         "u_peak": np.abs(u).max(axis=0),
         "final_p": float(np.linalg.norm(p[-1])),
-        "samples": int(result.series["t"].size),
+        "samples": int(result.t.size),
         "payload": scenario.data["plant"]["payload"],
     }
 

@@ -101,7 +101,7 @@ def test_from_the_toml_to_the_clip_the_bound_passes_one_check_and_has_one_owner(
     np.testing.assert_array_equal(robot.actuators.scaling, [1.0, 1.0])  # the true Ψ is the plant's alone
     # the controller clips to it, the plant clips to it, and the run records it
     result = scenario.run()
-    assert np.all(np.abs(result.series["u"]) <= robot.torque_limit)
+    assert np.all(np.abs(result.u) <= robot.torque_limit)
     np.testing.assert_array_equal(result.torque_limit, robot.torque_limit)
 
 

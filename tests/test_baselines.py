@@ -306,7 +306,7 @@ def test_every_baseline_settles_on_the_unsaturated_elbow(name):
     assert metrics["final_tracking_error"] <= 0.03, metrics["final_tracking_error"]
     assert metrics["limit_violations"] == 0
     assert np.all(np.abs(result.u) <= LIMIT)
-    assert result.meta["reference"] is (name == "oracle")
+    assert result.info.reference is (name == "oracle")
 
 
 # --- bad inputs ------------------------------------------------------------------------------

@@ -442,7 +442,7 @@ def test_compare_writes_one_run_per_controller(comparison):
     for name in COMPARED:
         assert (out / name / "metrics.json").is_file() and (out / name / "run.npz").is_file()
         result = elbowsat.load_result(out / name)
-        assert result.meta["controller"] == name and result.steps == 500
+        assert result.info.controller == name and result.steps == 500
         metrics = json.loads((out / name / "metrics.json").read_text())
         assert set(METRIC_KEYS) <= set(metrics) and metrics["controller"] == name
     assert {p.name for p in out.iterdir() if p.is_dir()} == set(COMPARED)
@@ -466,9 +466,9 @@ def test_compare_shares_the_gain_override(comparison):
     """Fair tuning: each controller that has a K takes the scenario's K."""
     _, out = comparison
     for name in ("slotine-li", "pd-gravity"):
-        settings = elbowsat.load_result(out / name).meta["controller_settings"]
+        settings = elbowsat.load_result(out / name).info.controller_settings
         assert settings["K"] == [16.0, 3.5], name
-    assert elbowsat.load_result(out / "oracle").meta["reference"] is True
+    assert elbowsat.load_result(out / "oracle").info.reference is True
 
 
 def test_compare_overlay_figures(comparison):

@@ -282,7 +282,7 @@ def test_literal_divergence_times_are_current():
     assert claim, "the sentence on literal's divergence times moved"
     for time, name in zip(claim.groups()[::2], claim.groups()[1::2], strict=True):
         run = elbowsat.load_scenario(name, controller="literal").run()
-        assert run.diverged and f"{run.meta['diverged_at_s']:.3f}" == time, (name, run.meta["diverged_at_s"])
+        assert run.diverged and f"{run.info.diverged_at_s:.3f}" == time, (name, run.info.diverged_at_s)
     assert not elbowsat.load_scenario("planar_elbow", controller="literal").run().diverged  # "does not diverge"
 
 

@@ -73,10 +73,10 @@ def test_a_run_inside_the_ranges_is_the_same_bit_for_bit(tight):
     free, stop = run("free"), run("stop")
     assert free.metrics()["outside_range_time_s"] == 0.0
     for name in ("q", "v", "u"):
-        assert np.array_equal(free.series[name], stop.series[name]), name
-    assert stop.meta["plant"]["joint_limits"] == "stop"
+        assert np.array_equal(getattr(free, name), getattr(stop, name)), name
+    assert stop.info.plant["joint_limits"] == "stop"
     # the controllers are told nothing of the stops
-    assert free.meta["controller_settings"] == stop.meta["controller_settings"]
+    assert free.info.controller_settings == stop.info.controller_settings
 
 
 def test_the_mujoco_stop_is_its_own_limit_constraint(tight):

@@ -67,7 +67,7 @@ def test_engines_agree_on_the_frictionless_default_scenarios(name):
         data["plant"]["engine"] = engine
         runs[engine] = Scenario.from_dict(data).run()
     a, b = runs["pinocchio"], runs["mujoco"]
-    assert b.meta["plant"]["engine"] == "mujoco"
+    assert b.info.plant["engine"] == "mujoco"
     rms_a, rms_b = a.metrics()["rms_tracking_error"], b.metrics()["rms_tracking_error"]
     assert abs(rms_b / rms_a - 1) <= 0.02
     assert np.abs(a.q - b.q).max() <= TRAJECTORY_TOLERANCE
@@ -177,7 +177,7 @@ def test_a_mujoco_run_has_the_same_folder_figures_and_replay(tmp_path: Path, mon
     assert {"run.npz", "metrics.json", "scenario.json"} <= {p.name for p in run.iterdir()}
     assert list(run.glob("*.png")) or list((run / "figures").glob("*.png"))
     result = elbowsat.load_result(run)
-    assert result.meta["plant"]["engine"] == "mujoco" and "q_meas" in result.series
+    assert result.info.plant["engine"] == "mujoco" and result.q_meas.shape == result.q.shape
     page = elbowsat.replay(run, html=tmp_path / "replay.html")
     assert page.is_file() and page.stat().st_size > 1000
 
@@ -193,7 +193,7 @@ def test_the_shipped_realistic_example_runs_on_both_engines():
         data = scenario.to_dict()
         data["duration"] = 0.3  # the start of the move, to keep the test bounded
         result = Scenario.from_dict(data).run()
-        assert not result.diverged and result.meta["plant"]["delay"] == 1
+        assert not result.diverged and result.info.plant["delay"] == 1
 
 
 PRISMATIC_URDF = """<?xml version="1.0"?>

@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 import elbowsat
 from elbowsat.exceptions import InvalidGainError, ScenarioError
 from elbowsat.plants import ENGINES, PinocchioPlant, Plant
-from elbowsat.sim import Scenario, load_scenario
+from elbowsat.sim import SERIES, Scenario, load_scenario
 
 
 def _coast(plant: Plant, v0: float, duration: float, dt: float = 0.001) -> np.ndarray:
@@ -93,8 +93,8 @@ def test_defaults_leave_the_run_as_it_was():
     explicit["plant"] = dict(base["plant"], viscous_friction=0.0, coulomb_friction=0.0, armature=0.0, delay=0)
     explicit["sensor"] = {"position_resolution": 0.0, "position_noise": 0.0, "velocity": "exact"}
     again = Scenario.from_dict(explicit).run()
-    for name in elbowsat.SimulationResult(series=plain.series).series:
-        np.testing.assert_array_equal(plain.series[name], again.series[name])
+    for name in SERIES:
+        np.testing.assert_array_equal(getattr(plain, name), getattr(again, name))
     np.testing.assert_array_equal(plain.q_meas, plain.q)
     np.testing.assert_array_equal(plain.v_meas, plain.v)
 
@@ -106,7 +106,7 @@ def test_friction_and_delay_slow_the_move_but_the_log_uses_the_truth():
     data["plant"].update(coulomb_friction=[1.3, 0.4], viscous_friction=0.1, delay=1)
     data["sensor"] = {"position_resolution": 1e-3, "velocity": "difference", "velocity_cutoff": 100.0}
     result = Scenario.from_dict(data).run()
-    assert result.meta["plant"]["delay"] == 1
+    assert result.info.plant["delay"] == 1
     np.testing.assert_allclose(result.p, result.q - result.q_d, atol=1e-12)
     assert np.abs(result.q_meas - result.q).max() <= 0.5e-3 + 1e-12
     assert not np.array_equal(result.q_meas, result.q)

@@ -50,7 +50,7 @@ LABELS = ("elbow", "panda", "disk")
 
 
 def _nv(result) -> int:
-    return int(result.series["v"].shape[1])
+    return int(result.v.shape[1])
 
 
 def _draws(ax: Axes, y: np.ndarray) -> bool:
@@ -69,9 +69,9 @@ def test_joint_plot_has_one_axes_per_joint(runs, label, function):
     assert visible == list(axes)
     for i, ax in enumerate(axes):
         assert isinstance(ax, Axes) and ax.get_lines(), i
-        if result.series["q"].shape[1] == _nv(result):
+        if result.q.shape[1] == _nv(result):
             for name in JOINT_PLOTS[function]:
-                assert _draws(ax, result.series[name][:, i]), (function, name, i)
+                assert _draws(ax, getattr(result, name)[:, i]), (function, name, i)
 
 
 def test_panda_grid_hides_the_spare_cell(runs):
@@ -90,11 +90,11 @@ def test_controls_show_the_bounds(runs):
 
 def test_positions_show_p_when_nq_differs_from_nv(runs):
     result = runs["continuous"]
-    assert result.series["q"].shape[1] == 4 and _nv(result) == 2
+    assert result.q.shape[1] == 4 and _nv(result) == 2
     figure, axes = plotting.plot_positions(result)
     assert len(axes) == 2 and "Tracking error" in figure.get_suptitle()
     for i, ax in enumerate(axes):
-        assert _draws(ax, result.series["p"][:, i])
+        assert _draws(ax, result.p[:, i])
 
 
 def test_positions_warn_nothing_when_nq_differs_from_nv(runs):
@@ -109,10 +109,10 @@ def test_estimates_draw_theta_hat_and_zeta_hat(runs, label):
     result = runs[label]
     figure, axes = plotting.plot_estimates(result)
     assert isinstance(figure, Figure) and len(axes) == 2
-    theta = result.series["theta_hat"]
+    theta = result.theta_hat
     for j in range(theta.shape[1]):
         assert _draws(axes[0], theta[:, j]), j
-    zeta = result.series["zeta_hat"]
+    zeta = result.zeta_hat
     if np.ptp(zeta) == 0:  # a flat ζ̂ is explained in words rather than drawn as a line
         assert any("stayed at" in text.get_text() for text in axes[1].texts)
     else:
@@ -180,7 +180,7 @@ def test_comparison_error_overlay(compared, count):
     figure, ax = plotting.plot_comparison_error(results)
     assert isinstance(figure, Figure) and isinstance(ax, Axes)
     labels = [line.get_label() for line in ax.get_lines()]
-    expected = [f"{n} (reference)" if r.meta["reference"] else n for n, r in results.items()]
+    expected = [f"{n} (reference)" if r.info.reference else n for n, r in results.items()]
     assert labels == expected
     for line, result in zip(ax.get_lines(), results.values(), strict=True):
         np.testing.assert_allclose(line.get_ydata(), np.maximum(np.linalg.norm(result.p, axis=1), 1e-8))
@@ -195,7 +195,7 @@ def test_comparison_joint_overlays(compared, count, function, series):
     assert isinstance(figure, Figure) and len(axes) == 2
     for i, ax in enumerate(axes):
         for name, result in results.items():
-            assert _draws(ax, result.series[series][:, i]), (name, i)
+            assert _draws(ax, getattr(result, series)[:, i]), (name, i)
 
 
 def test_comparison_overlays_on_given_axes(compared):

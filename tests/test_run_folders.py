@@ -72,10 +72,10 @@ def _consistent_run(folder: Path, scenario: bool = True) -> dict[str, object]:
     run = elbowsat.load_result(folder)
     metrics = json.loads((folder / "metrics.json").read_text())
     assert metrics == json.loads(json.dumps(run.metrics() | {"wall_time_s": metrics["wall_time_s"]}))
-    assert metrics["controller"] == run.meta["controller"]
+    assert metrics["controller"] == run.info.controller
     if scenario:
         written = json.loads((folder / "scenario.json").read_text())
-        assert written == run.meta["scenario"] and written["controller"] == metrics["controller"]
+        assert written == run.info.scenario and written["controller"] == metrics["controller"]
     return metrics
 
 

@@ -36,18 +36,18 @@ def test_log_every_keeps_samples_0_N_2N_and_the_last(full, every):
     thin = _run({**BINDING, "output": {"log_every": every}})
     kept = sorted(set(range(0, full.steps, every)) | {full.steps - 1})
     assert thin.steps == len(kept)
-    for name, array in full.series.items():
-        np.testing.assert_array_equal(thin.series[name], array[kept], err_msg=name)
+    for name, array in full.arrays().items():
+        np.testing.assert_array_equal(getattr(thin, name), array[kept], err_msg=name)
     a, b = full.metrics(), thin.metrics()
     for key in ("duration", "limit_violations", "saturated_fraction", "saturated_time_s", "final_tracking_error"):
         assert b[key] == a[key], key  # counted over every sample, whatever is logged
     assert a["saturated_time_s"] > 0  # the bounds bind: the counts are not trivially zero
-    assert b["log_every"] == every and thin.meta["simulated_steps"] == full.steps
+    assert b["log_every"] == every and thin.info.simulated_steps == full.steps
 
 
 def test_log_bytes_is_the_size_of_the_logs(full):
     nq, nv, n_theta = full.q.shape[1], full.v.shape[1], full.theta_hat.shape[1]
-    assert log_bytes(nq, nv, n_theta, full.steps) == sum(array.nbytes for array in full.series.values())
+    assert log_bytes(nq, nv, n_theta, full.steps) == sum(array.nbytes for array in full.arrays().values())
 
 
 def test_a_run_that_cannot_fit_in_memory_is_refused_before_allocating():
@@ -89,7 +89,7 @@ def test_stop_ends_the_run_with_the_samples_done():
 
     result = _run(BINDING, stop=stop)
     assert result.steps == 123 and result.status == "interrupted"
-    assert result.meta["interrupted"] and result.meta["interrupted_at_step"] == 123
+    assert result.info.interrupted and result.info.interrupted_at_step == 123
     metrics = result.metrics()
     assert metrics["status"] == "interrupted" and metrics["interrupted_at_s"] == pytest.approx(0.123)
 
@@ -104,7 +104,7 @@ def test_keyboard_interrupt_returns_the_complete_samples():
 
     result = _run(BINDING, progress=progress)
     assert result.status == "interrupted" and result.steps == 200
-    assert all(np.isfinite(array).all() for array in result.series.values())
+    assert all(np.isfinite(array).all() for array in result.arrays().values())
 
 
 def test_simulate_rejects_a_bad_log_every(elbow):

@@ -184,7 +184,7 @@ def test_the_reference_returns_to_rest_and_the_torque_does_not_change(monkeypatc
     setup = scenario.build()
     controller = _controller("planar_elbow_binding", "numpy")  # the replays' gains
     result = simulate(controller, setup.plant, setup.trajectory, scenario.duration)
-    inputs = {key: np.asarray(result.series[key]) for key in KEYS}
+    inputs = {key: np.asarray(getattr(result, key)) for key in KEYS}
     runs = {}
     for kernel in ("numpy", "numba"):
         c = _controller("planar_elbow_binding", kernel)

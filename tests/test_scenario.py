@@ -204,7 +204,7 @@ regressor = "paper"
     np.testing.assert_array_equal(setup.plant.input_scaling, [1.3, 1.3])
     result = scenario.run()
     assert result.steps == 50 and not result.diverged
-    assert result.meta["controller_settings"]["gains"]["K"] == [20.0, 4.0]
+    assert result.info.controller_settings["gains"]["K"] == [20.0, 4.0]
 
 
 def test_override_arguments_win_over_the_file(tmp_path):
@@ -245,8 +245,8 @@ def test_to_dict_is_a_copy():
 def test_same_seed_same_run():
     first = Scenario.from_dict({"duration": 0.3, "seed": 11}).run()
     second = Scenario.from_dict({"duration": 0.3, "seed": 11}).run()
-    for name in first.series:
-        np.testing.assert_array_equal(first.series[name], second.series[name], err_msg=name)
+    for name, array in first.arrays().items():
+        np.testing.assert_array_equal(array, getattr(second, name), err_msg=name)
 
 
 def test_different_seed_different_disturbance():
@@ -258,5 +258,5 @@ def test_different_seed_different_disturbance():
 
 def test_seed_is_recorded():
     result = Scenario.from_dict({"duration": 0.01, "seed": 5}).run()
-    assert result.meta["seed"] == 5
-    assert result.meta["scenario"]["seed"] == 5
+    assert result.info.seed == 5
+    assert result.info.scenario["seed"] == 5

@@ -79,11 +79,11 @@ def test_simulate_saves_the_samples_done_so_far(tmp_path, signum, status):
     assert metrics["interrupted_at_s"] == pytest.approx(steps * 0.001)
     assert metrics["duration"] == pytest.approx(steps * 0.001)
     assert run.status == "interrupted" and run.steps == steps
-    assert run.meta["interrupted_at_step"] == steps and run.meta["planned_steps"] == 120_000
-    assert run.meta["signal"] == name
+    assert run.info.interrupted_at_step == steps and run.info.planned_steps == 120_000
+    assert run.info.signal == name
     np.testing.assert_allclose(run.t, np.arange(steps) * 0.001, atol=1e-12)
-    assert all(np.isfinite(array).all() for array in run.series.values())
-    assert scenario_json == run.meta["scenario"] and scenario_json["duration"] == 120.0
+    assert all(np.isfinite(array).all() for array in run.arrays().values())
+    assert scenario_json == run.info.scenario and scenario_json["duration"] == 120.0
 
 
 def test_compare_saves_every_controller_so_far(tmp_path):

@@ -45,14 +45,14 @@ def test_diverging_run_is_marked_and_stops(diverging_result):
     result = diverging_result
     assert result.diverged
     assert 0 < result.steps < 100  # within tens of milliseconds, far short of the 1000 samples asked
-    reason = result.meta["divergence_reason"]
+    reason = result.info.divergence_reason
     assert isinstance(reason, str) and reason
     assert "\n" not in reason
 
 
 def test_diverging_run_keeps_its_samples(diverging_result):
     result = diverging_result
-    for name, array in result.series.items():
+    for name, array in result.arrays().items():
         assert array.shape[0] == result.steps, name
     np.testing.assert_allclose(result.t, np.arange(result.steps) * 0.001)
     # what the plant saw stays finite and bounded: the controller's blow-up never reached the arm
@@ -109,7 +109,7 @@ def test_series_are_read_only(elbow):
     controller = elbowsat.AdaptiveSaturatedController(elbow)
     plant = elbowsat.PinocchioPlant(elbow)
     result = elbowsat.simulate(controller, plant, elbowsat.Cubic(elbow.model, [0.0, 0.0], [1.0, 2.0], 1.0), 0.02)
-    for name, array in result.series.items():
+    for name, array in result.arrays().items():
         assert not array.flags.writeable, name
 
 
@@ -149,7 +149,7 @@ def test_runaway_velocity_stops_the_run(elbow):
     plant = elbowsat.PinocchioPlant(robot)
     result = elbowsat.simulate(controller, plant, elbowsat.Cubic(robot.model, [0.0, 0.0], [0.0, 0.0], 1.0), 1.0)
     assert result.diverged
-    assert "runaway" in result.meta["divergence_reason"]
+    assert "runaway" in result.info.divergence_reason
     assert result.steps < 10
     assert np.all(np.isfinite(result.v))
 
@@ -181,13 +181,13 @@ def test_progress_is_reported(elbow):
     assert [k for k, _ in calls] == sorted(k for k, _ in calls)
 
 
-def test_meta_is_recorded(elbow):
+def test_info_is_recorded(elbow):
     controller = ConstantTorque(elbow, [0.0, 0.0])
     trajectory = elbowsat.Cubic(elbow.model, [0.0, 0.0], [0.0, 0.0], 1.0)
     result = elbowsat.simulate(controller, elbowsat.PinocchioPlant(elbow), trajectory, 0.01, meta={"note": "hello"})
-    assert result.meta["note"] == "hello"
-    assert result.meta["robot"] == "planar_elbow"
-    assert result.meta["controller"] == "constant"
-    assert result.meta["dt"] == 0.001
-    assert result.meta["torque_limit"] == [13.0, 4.0]
-    assert result.meta["diverged"] is False
+    assert result.info.extra == {"note": "hello"}
+    assert result.info.robot == "planar_elbow"
+    assert result.info.controller == "constant"
+    assert result.info.dt == 0.001
+    assert result.info.torque_limit.tolist() == [13.0, 4.0]
+    assert result.info.diverged is False

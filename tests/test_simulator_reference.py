@@ -151,12 +151,12 @@ def test_run_is_the_recorded_one(name: str, reference: dict[str, np.ndarray], tm
     result = run_case(name, tmp_path)
     recorded_meta = json.loads(str(reference[f"{name}/meta"]))
     # the counts, and for the diverging run the sample at which it stops, exactly
-    assert {key: result.meta[key] for key in COUNTS} == {key: recorded_meta[key] for key in COUNTS}
-    assert result.meta["divergence_reason"] == recorded_meta["divergence_reason"]
+    assert {key: result.info.to_dict()[key] for key in COUNTS} == {key: recorded_meta[key] for key in COUNTS}
+    assert result.info.divergence_reason == recorded_meta["divergence_reason"]
     names = sorted(key.split("/", 1)[1] for key in reference if key.startswith(f"{name}/") and key != f"{name}/meta")
-    assert names == sorted(result.series)
+    assert names == sorted(result.arrays())
     for series in names:
-        recorded, now = reference[f"{name}/{series}"], np.asarray(result.series[series])
+        recorded, now = reference[f"{name}/{series}"], np.asarray(getattr(result, series))
         assert np.isfinite(recorded).all() and np.isfinite(now).all(), series  # a stopped run keeps its finite prefix
         _assert_close(name, series, now, recorded, bool(recorded_meta["diverged"]))
 
@@ -173,7 +173,7 @@ def test_runs_are_the_recorded_ones_to_the_bit(reference: dict[str, np.ndarray],
         result = run_case(name, tmp_path)
         for key in (k for k in reference if k.startswith(f"{name}/") and k != f"{name}/meta"):
             series = key.split("/", 1)[1]
-            assert np.array_equal(np.asarray(result.series[series]), reference[key]), (name, series)
+            assert np.array_equal(np.asarray(getattr(result, series)), reference[key]), (name, series)
 
 
 def test_the_fixture_records_its_environment(reference: dict[str, np.ndarray]) -> None:

@@ -82,7 +82,7 @@ def test_cases_analysis_and_kept_runs_on_one_shared_pool(tmp_path: Path) -> None
     kept = {path.name for path in (result.directory / "runs").iterdir()}
     assert kept == {row["job_id"] for key, row in rows.items() if key[0] == "slow" and key[1] == "oracle"}
     for job_id in kept:
-        series = load_result(result.directory / "runs" / job_id).series
+        series = load_result(result.directory / "runs" / job_id).arrays()
         assert np.abs(series["u"]).max(axis=0).tolist() == analysis[job_id]["u_peak"]
 
 

@@ -27,9 +27,9 @@ def test_the_timer_counts_every_sample_and_leaves_the_run_unchanged(controller: 
     setup = scenario.build()
     timer = ControllerTimer(setup.controller, setup.robot.model)
     timed = scenario.run(setup=setup)
-    assert timer.calls == timed.meta["simulated_steps"] == 50  # warm_up's compiling sample is not counted
-    for name, series in plain.series.items():
-        np.testing.assert_array_equal(timed.series[name], series, err_msg=name)
+    assert timer.calls == timed.info.simulated_steps == 50  # warm_up's compiling sample is not counted
+    for name, series in plain.arrays().items():
+        np.testing.assert_array_equal(getattr(timed, name), series, err_msg=name)
     assert timer.per_sample_s is not None and timer.per_sample_s > 0
     assert timer.rnea_ratio is not None and math.isfinite(timer.rnea_ratio) and timer.rnea_ratio > 0
     assert timer.row() == dict(zip(TIMING_COLUMNS, (timer.per_sample_s, timer.rnea_ratio), strict=True))

@@ -68,7 +68,8 @@ def run_dir(tmp_path_factory) -> Path:
     q = np.hstack([s, s])
     series = {"t": np.arange(51) * 0.02, "q": q, "q_d": q, "p": 0 * q, "u": 0 * q}
     meta = {"robot": "planar_elbow", "controller": "proposed", "dt": 0.02, "torque_limit": [10.0, 10.0]}
-    elbowsat.SimulationResult(series=series, meta={**meta, "scenario": {"robot": "planar_elbow"}}).save(folder)
+    info = elbowsat.RunInfo.from_dict({**meta, "scenario": {"robot": "planar_elbow"}})
+    elbowsat.SimulationResult.from_arrays(series, info).save(folder)
     return folder
 
 

@@ -40,8 +40,8 @@ def _elbow(td: float, scale: float, psi: float, qf: tuple[float, float], control
 def _run(data: dict) -> dict:
     result = elbowsat.Scenario.from_dict(data).run()
     metrics = result.metrics()
-    metrics["finite"] = bool(all(np.isfinite(result.series[k]).all() for k in ("q", "v", "u", "eta", "theta_hat")))
-    metrics["max_u_ratio"] = float(np.max(np.abs(result.series["u"]) / result.torque_limit))
+    metrics["finite"] = bool(all(np.isfinite(getattr(result, k)).all() for k in ("q", "v", "u", "eta", "theta_hat")))
+    metrics["max_u_ratio"] = float(np.max(np.abs(result.u) / result.torque_limit))
     return metrics
 
 

@@ -104,12 +104,11 @@ def sweep(robot: str, no_robust: bool = False) -> dict[str, Any]:
 
 def measure(scenario: Scenario, result: SimulationResult) -> dict[str, Any]:
     """What the page needs from one run beyond its metrics (runs in the sweep's workers)."""
-    s = result.series
-    v_norm = np.linalg.norm(s["v_cmd"], axis=1)
-    robust = s["zeta_hat"] * s["Phi"]  # ≥ the robust term's norm (Ψ0 = I, ‖z‖/(‖z‖+ε) ≤ 1)
-    meas_err = np.abs(s["q_meas"] - s["q"]).max() if s["q"].size else float("nan")
+    v_norm = np.linalg.norm(result.v_cmd, axis=1)
+    robust = result.zeta_hat * result.Phi  # ≥ the robust term's norm (Ψ0 = I, ‖z‖/(‖z‖+ε) ≤ 1)
+    meas_err = np.abs(result.q_meas - result.q).max() if result.q.size else float("nan")
     return {
-        "robust_share": float(np.mean(robust) / max(float(np.mean(v_norm)), 1e-12)) if s["t"].size else 0.0,
-        "robust_max": float(np.max(robust)) if s["t"].size else 0.0,
+        "robust_share": float(np.mean(robust) / max(float(np.mean(v_norm)), 1e-12)) if result.t.size else 0.0,
+        "robust_max": float(np.max(robust)) if result.t.size else 0.0,
         "measure_error": float(meas_err),
     }

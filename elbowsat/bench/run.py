@@ -151,9 +151,9 @@ def _bench_robot(
     )
     result = simulate(controller, setup.plant, setup.trajectory, scenario.duration)
     n = result.steps
-    s = result.series
     q, v, q_d, v_d, a_d, p, eta, delta = (
-        np.array(s[key], dtype=float) for key in ("q", "v", "q_d", "v_d", "a_d", "p", "eta", "delta")
+        np.array(series, dtype=float)
+        for series in (result.q, result.v, result.q_d, result.v_d, result.a_d, result.p, result.eta, result.delta)
     )
     states = [(q[k].copy(), v[k].copy(), q_d[k].copy(), v_d[k].copy(), a_d[k].copy()) for k in range(n)]
     full, binds = replay_paths(controller, states)
@@ -245,4 +245,4 @@ def _real_time_factor(name: str, sim_seconds: float, runs: int, binding: bool = 
     """
     scenario = _scenario(name, sim_seconds, binding)
     gc.collect()
-    return statistics.median(float(scenario.run().meta["real_time_factor"]) for _ in range(runs))
+    return statistics.median(float(scenario.run().info.real_time_factor) for _ in range(runs))

@@ -2,7 +2,7 @@
 
 :mod:`~elbowsat.sim.scenario` (``Scenario``, built and run), :mod:`~elbowsat.sim.schema` (its
 keys), :mod:`~elbowsat.sim.loading` (files and shipped scenarios), :mod:`~elbowsat.sim.simulation`
-(the sampled closed loop), :mod:`~elbowsat.sim.result` (``SimulationResult``, metrics, run.npz)
+(the sampled closed loop), :mod:`~elbowsat.sim.result` (``SimulationResult`` and its ``RunInfo``, metrics, run.npz)
 and :mod:`~elbowsat.sim.feasibility` (what the true plant needs against what its actuators give).
 """
 
@@ -14,6 +14,7 @@ from elbowsat.sim.result import (
     RUN_FILE,
     SERIES,
     STATUSES,
+    RunInfo,
     SimulationResult,
     load_result,
 )
@@ -29,6 +30,7 @@ __all__ = [
     "RUN_FILE",
     "SERIES",
     "STATUSES",
+    "RunInfo",
     "Scenario",
     "Setup",
     "SimulationResult",

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -37,11 +38,11 @@ def simulate_command(args: argparse.Namespace) -> int:
             result = scenario.run(progress=progress, setup=setup, stop=stop)
         finally:
             progress.close()
-        if result.meta.get("interrupted"):
-            result.meta["signal"] = stop.name
+        if result.info.interrupted:
+            result = replace(result, info=replace(result.info, signal=stop.name))
         result.save(folder.path)
-        write_json(folder.path / "scenario.json", result.meta["scenario"])
-        complete = not result.meta.get("interrupted")
+        write_json(folder.path / "scenario.json", result.info.scenario)
+        complete = not result.info.interrupted
         figures = [] if args.no_figures or not complete else draw_figures(result, folder.path)
         figures = [out / path.name for path in figures]
         folder.commit()
@@ -52,15 +53,15 @@ def simulate_command(args: argparse.Namespace) -> int:
             print(f"elbowsat: {stop.name} after the run had ended: its files are saved in {out}", file=sys.stderr)
         else:
             print(
-                f"elbowsat: interrupted by {stop.name} at t = {result.meta['interrupted_at_s']:.3f} s (step"
-                f" {result.meta['interrupted_at_step']} of {result.meta['planned_steps']}): the samples done so far"
+                f"elbowsat: interrupted by {stop.name} at t = {result.info.interrupted_at_s:.3f} s (step"
+                f" {result.info.interrupted_at_step} of {result.info.planned_steps}): the samples done so far"
                 f" are saved in {out} with status interrupted, without figures",
                 file=sys.stderr,
             )
         return stop.exit_status
     if result.diverged:
         print(
-            f"elbowsat: the run diverged at t = {result.meta['diverged_at_s']:.3f} s ({metrics['divergence_reason']});"
+            f"elbowsat: the run diverged at t = {result.info.diverged_at_s:.3f} s ({metrics['divergence_reason']});"
             f" its {metrics['steps']} samples are saved in {out}"
         )
         return EXIT_DIVERGED
@@ -100,7 +101,7 @@ def draw_figures(result: Any, out: Path) -> list[Path]:
     print("elbowsat: drawing Figs 2–6 (a few seconds; --no-figures skips them)", flush=True)  # a word while it works
     stride = -(-result.steps // FIGURE_SAMPLES)
     if stride > 1:  # a view, not a copy: matplotlib would hold several copies of every point
-        result = SimulationResult({name: array[::stride] for name, array in result.series.items()}, result.meta)
+        result = SimulationResult.from_arrays({name: a[::stride] for name, a in result.arrays().items()}, result.info)
     try:
         return save_figures(result, out)
     except (ValueError, OverflowError) as exc:  # a diverged run can hold values matplotlib cannot draw

@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import zipfile
 import zlib
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._io import atomic_write, write_json
 from elbowsat.exceptions import RunFileError
@@ -23,6 +25,7 @@ __all__ = [
     "RUN_FILE",
     "SERIES",
     "STATUSES",
+    "RunInfo",
     "SimulationResult",
     "load_result",
 ]
@@ -41,9 +44,10 @@ STATUSES = {
     "interrupted": "stopped by SIGINT or SIGTERM; the samples done so far are saved",
 }
 
-#: Time series of a run, each of shape (steps, ·): name → description.
+#: Time series of a run, first axis the sample index: name → description (each is an attribute of
+#: :class:`SimulationResult`; the order is that of ``run.npz``).
 SERIES = {
-    "t": "time of the sample [s]",
+    "t": "time of the sample [s], (steps,)",
     "q": "configuration, (steps, nq)",
     "v": "velocity [rad/s], (steps, nv)",
     "q_meas": "configuration the controller read from the sensor, (steps, nq)",
@@ -63,34 +67,381 @@ SERIES = {
     "w": "disturbance drawn [N·m], (steps, nv)",
 }
 
+#: The series with one value per sample (shape (steps,)); the others have a column per coordinate.
+_FLAT_SERIES = frozenset({"t", "zeta_hat", "Phi"})
+
+
+def _read_only(array: ArrayLike) -> NDArray[np.float64]:
+    """``array`` as float64 (no copy when it is already), through a read-only view when it is writable."""
+    out = np.asarray(array, dtype=np.float64)
+    if out.flags.writeable:
+        out = out.view()
+        out.setflags(write=False)
+    return out
+
+
+# --- metadata ------------------------------------------------------------------------------------
+
+#: How each key of a run's metadata is checked and converted when it is read (:meth:`RunInfo.from_dict`).
+_KINDS = {
+    "robot": "text",
+    "controller": "text",
+    "dt": "number",
+    "torque_limit": "numbers",
+    "plant": "table",
+    "limit_violations": "integer",
+    "diverged": "flag",
+    "divergence_reason": "text",
+    "diverged_at_s": "number",
+    "wall_time_s": "number",
+    "compile_time_s": "number",
+    "real_time_factor": "number",
+    "log_every": "integer",
+    "simulated_steps": "integer",
+    "planned_steps": "integer",
+    "saturated_samples": "integers",
+    "saturated_any_samples": "integer",
+    "interrupted": "flag",
+    "interrupted_at_step": "integer",
+    "interrupted_at_s": "number",
+    "outside_range_samples": "integer",
+    "range_excess": "table",
+    "outside_range_time_s": "number",
+    "controller_statistics": "table",
+    "scenario": "table",
+    "seed": "integer",
+    "urdf_path": "text",
+    "joint_names": "names",
+    "controller_settings": "table",
+    "versions": "table",
+    "settle_tolerance": "number",
+    "feasibility": "table",
+    "reference": "flag",
+    "theta_true": "numbers",
+    "signal": "text",
+}
+
+#: Keys that :func:`~elbowsat.sim.simulation.simulate` writes even when they are null; any other
+#: field that is None is left out of :meth:`RunInfo.to_dict` (the key is absent, as it was).
+_WRITTEN_WHEN_NONE = frozenset(
+    {"robot", "divergence_reason", "diverged_at_s", "interrupted_at_step", "interrupted_at_s"}
+)
+
+_WHAT = {
+    "text": "a string",
+    "number": "a number",
+    "numbers": "a list of numbers",
+    "integer": "an integer",
+    "integers": "a list of integers",
+    "flag": "true or false",
+    "table": "a table",
+    "names": "a list of strings",
+}
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _is_integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+_CHECKS = {
+    "text": lambda value: isinstance(value, str),
+    "number": _is_number,
+    "numbers": lambda value: isinstance(value, list) and all(_is_number(x) for x in value),
+    "integer": _is_integer,
+    "integers": lambda value: isinstance(value, list) and all(_is_integer(x) for x in value),
+    "flag": lambda value: isinstance(value, bool),
+    "table": lambda value: isinstance(value, dict),
+    "names": lambda value: isinstance(value, list) and all(isinstance(x, str) for x in value),
+}
+
+
+def _convert(kind: str, value: Any) -> Any:
+    """A checked JSON value as the field holds it."""
+    if kind == "number":
+        return float(value)
+    if kind == "numbers":
+        return _read_only(np.array(value, dtype=np.float64).reshape(-1))
+    if kind == "integers":
+        return tuple(int(x) for x in value)
+    if kind == "names":
+        return tuple(value)
+    return value
+
+
+def _plain(value: Any) -> Any:
+    """A field's value as JSON holds it (the inverse of :func:`_convert`)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, tuple):
+        return list(value)
+    return value
+
+
+def _no_limit() -> NDArray[np.float64]:
+    return _read_only(np.zeros(0))
+
+
+@dataclass(frozen=True, eq=False)
+class RunInfo:
+    """A run's metadata: what was run, how it ended, how long it took (``run.npz``'s ``meta``).
+
+    :func:`~elbowsat.sim.simulation.simulate` fills the fields from ``robot`` to
+    ``controller_statistics``; :meth:`Scenario.run <elbowsat.sim.scenario.Scenario.run>` adds those
+    from ``scenario`` to ``theta_true``; ``elbowsat simulate`` adds ``signal`` to an interrupted
+    run. A field that is None was not recorded (its key is absent from the file), except the five
+    that ``simulate`` writes as null (``robot``, ``divergence_reason``, ``diverged_at_s``,
+    ``interrupted_at_step``, ``interrupted_at_s``). :meth:`to_dict` and :meth:`from_dict` convert
+    to and from the JSON mapping stored in ``run.npz``, key for key and in the same order.
+
+    Attributes:
+        robot: Registered robot name or URDF path (None when the plant's robot has no name).
+        controller: Controller name (``proposed``, ``literal``, …).
+        dt: Control period in s.
+        torque_limit: Bound ū in N·m, shape (nv,), read-only.
+        plant: The true plant as plain values: engine, friction, armature, delay, sensor (``Plant.describe``).
+        limit_violations: Samples in which some commanded |u_i| exceeded ū_i, counted over every sample.
+        diverged: Whether the run stopped early on a non-finite or runaway state.
+        divergence_reason: Why it diverged, in words; None if it did not.
+        diverged_at_s: Time of the divergence in s; None if it did not diverge.
+        wall_time_s: Wall time of the loop in s (NaN when not recorded).
+        compile_time_s: Time in s spent compiling the controller's kernel, off the run's clock.
+        real_time_factor: Simulated time over ``wall_time_s`` (NaN when not recorded).
+        log_every: One sample in ``log_every`` is recorded.
+        simulated_steps: Control samples simulated (``steps`` × ``log_every`` or so); None: the recorded ones.
+        planned_steps: Control samples the run was to simulate.
+        saturated_samples: Per joint, samples with |u_i| at its bound, counted over every sample;
+            None when not recorded (the metrics then count the recorded samples).
+        saturated_any_samples: Samples with some joint at its bound, counted over every sample.
+        interrupted: Whether SIGINT or SIGTERM stopped the run (the samples done are kept).
+        interrupted_at_step: Samples done when it was interrupted; None if it was not.
+        interrupted_at_s: Time in s when it was interrupted; None if it was not.
+        outside_range_samples: Recorded samples with some joint past its URDF range.
+        range_excess: For each joint that left its range: ``past_by`` (rad or m), ``lower``, ``upper``.
+        outside_range_time_s: Time in s with some joint past its URDF range.
+        controller_statistics: A controller's counters (the MPC's solves and failed solves), if it keeps some.
+        scenario: The scenario as plain values, q0 and qf filled in (``scenario.json``).
+        seed: The scenario's seed.
+        urdf_path: Path of the URDF simulated.
+        joint_names: Names of the nv joints, in order.
+        controller_settings: The controller's settings: gains, regressor, ``parameter_names``.
+        versions: Versions of elbowsat, Pinocchio and NumPy.
+        settle_tolerance: Final ‖p‖ in rad at or below which the run is ``settled``; None: the
+            default :data:`DEFAULT_SETTLE_TOLERANCE` (see :attr:`SimulationResult.settle_tolerance`).
+        feasibility: What holding q_f and following the path need against ψ ū (``Feasibility.to_dict``).
+        reference: True for the oracle (a reference, not a controller that could run).
+        theta_true: The true plant's base parameters θ (payload included), shape (ℓ,), for adaptive
+            controllers; read-only.
+        signal: ``"SIGINT"`` or ``"SIGTERM"`` when a signal interrupted the run.
+        extra: Every other key, as read (keys of newer files, or given as ``simulate(meta=...)``).
+            They are written back after the others.
+    """
+
+    robot: str | None = None
+    controller: str | None = None
+    dt: float = 0.0
+    torque_limit: NDArray[np.float64] = field(default_factory=_no_limit)
+    plant: Mapping[str, Any] | None = None
+    limit_violations: int = 0
+    diverged: bool = False
+    divergence_reason: str | None = None
+    diverged_at_s: float | None = None
+    wall_time_s: float = math.nan
+    compile_time_s: float = 0.0
+    real_time_factor: float = math.nan
+    log_every: int = 1
+    simulated_steps: int | None = None
+    planned_steps: int | None = None
+    saturated_samples: tuple[int, ...] | None = None
+    saturated_any_samples: int | None = None
+    interrupted: bool = False
+    interrupted_at_step: int | None = None
+    interrupted_at_s: float | None = None
+    outside_range_samples: int = 0
+    range_excess: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    outside_range_time_s: float = 0.0
+    controller_statistics: Mapping[str, Any] | None = None
+    scenario: Mapping[str, Any] | None = None
+    seed: int | None = None
+    urdf_path: str | None = None
+    joint_names: tuple[str, ...] | None = None
+    controller_settings: Mapping[str, Any] | None = None
+    versions: Mapping[str, str] | None = None
+    settle_tolerance: float | None = None
+    feasibility: Mapping[str, Any] | None = None
+    reference: bool | None = None
+    theta_true: NDArray[np.float64] | None = None
+    signal: str | None = None
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "torque_limit", _read_only(np.reshape(self.torque_limit, -1)))
+        if self.theta_true is not None:
+            object.__setattr__(self, "theta_true", _read_only(np.reshape(self.theta_true, -1)))
+        for name in ("saturated_samples", "joint_names"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, tuple):
+                object.__setattr__(self, name, tuple(value))
+        clash = set(self.extra) & set(_KINDS)
+        if clash:
+            raise ValueError(f"extra holds keys that are fields of RunInfo: {sorted(clash)}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The metadata as plain JSON values, in the order of the fields, then :attr:`extra`.
+
+        This is what ``run.npz`` stores as ``meta``; :meth:`from_dict` reads it back.
+        """
+        data: dict[str, Any] = {}
+        for item in fields(self):
+            if item.name == "extra":
+                continue
+            value = getattr(self, item.name)
+            if value is not None or item.name in _WRITTEN_WHEN_NONE:
+                data[item.name] = _plain(value)
+        data.update(self.extra)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "the run's metadata") -> RunInfo:
+        """The metadata of a run from its JSON mapping (``run.npz``'s ``meta``), each key checked.
+
+        A key that is no field lands in :attr:`extra`. A null counts as absent (the default),
+        except for the fields that may hold None.
+
+        Args:
+            data: The mapping, as :meth:`to_dict` writes it (or as files before this class did).
+            where: The file it was read from, for the message.
+
+        Raises:
+            RunFileError: If a key has a value of the wrong type, naming the key and the value.
+        """
+        known: dict[str, Any] = {}
+        extra: dict[str, Any] = {}
+        for key, value in data.items():
+            kind = _KINDS.get(key)
+            if kind is None:
+                extra[key] = value
+            elif value is None and key in _OPTIONAL:
+                known[key] = None
+            elif _CHECKS[kind](value):
+                known[key] = _convert(kind, value)
+            else:
+                raise RunFileError(
+                    f"{where}: metadata key {key!r} must be {_WHAT[kind]}, got {value!r}; rerun the simulation"
+                )
+        return cls(**known, extra=extra)
+
+
+#: The fields that may be None (not recorded, or null as ``simulate`` writes it).
+_OPTIONAL = frozenset(item.name for item in fields(RunInfo) if item.default is None)
+
+
+# --- the run -------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
-    """A run: time series (read-only arrays, see :data:`SERIES`) and metadata.
+    """A run: its time series as named read-only float64 arrays, and its metadata :attr:`info`.
+
+    Every series has one row per recorded sample (``steps`` rows, :attr:`steps`; one control
+    sample in ``info.log_every``); nq is the configuration size, nv the velocity size (nq ≠ nv
+    with a continuous or free joint) and ℓ the number of estimated parameters. Row k holds the
+    state at t_k, the controller's output for it, and the η, θ̂, ζ̂ that the output used. The
+    names, in the order of ``run.npz``, are those of :data:`SERIES`. The fields cannot be
+    reassigned, and the arrays are read-only (a writable array given to the constructor is held
+    through a read-only view; one of another dtype is converted to float64).
 
     Attributes:
-        series: Arrays by name, first axis the sample index.
-        meta: Robot, controller, scenario, torque limit, dt, diverged flag and reason, timing.
+        t: Time of the sample in s, shape (steps,).
+        q: Configuration, shape (steps, nq): rad (m for a prismatic joint; cos, sin for a continuous one).
+        v: Velocity in rad/s, shape (steps, nv).
+        q_meas: Configuration the controller read from the sensor, shape (steps, nq) (``q`` with the ideal sensor).
+        v_meas: Velocity the controller read from the sensor in rad/s, shape (steps, nv).
+        q_d: Desired configuration, shape (steps, nq).
+        v_d: Desired velocity in rad/s, shape (steps, nv).
+        a_d: Desired acceleration in rad/s², shape (steps, nv).
+        p: Tracking error p = q ⊖ q_d of (4) in rad, shape (steps, nv).
+        r: Filtered error r = ṗ + Λp of (5) in rad/s, shape (steps, nv).
+        u: Torque applied, bounded by (15), in N·m, shape (steps, nv).
+        v_cmd: Required control v before saturation in N·m, shape (steps, nv).
+        delta: Deficit δ = u − v of (17) in N·m, shape (steps, nv).
+        eta: Auxiliary state η of (16) in rad/s, shape (steps, nv).
+        theta_hat: Parameter estimate θ̂ in SI units (kg, kg·m, kg·m²), shape (steps, ℓ); ℓ = 0 for
+            the controllers that estimate nothing.
+        zeta_hat: Robust estimate ζ̂ of (28), shape (steps,).
+        Phi: Φ of (24), shape (steps,).
+        w: Disturbance drawn in N·m, shape (steps, nv).
+        info: The run's metadata (:class:`RunInfo`).
+        extra_series: Arrays of a ``run.npz`` that are no series of :data:`SERIES` (a newer file's),
+            read-only in their own dtype, kept to be written back.
     """
 
-    series: dict[str, NDArray[np.float64]]
-    meta: dict[str, Any] = field(default_factory=dict)
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    v: NDArray[np.float64]
+    q_meas: NDArray[np.float64]
+    v_meas: NDArray[np.float64]
+    q_d: NDArray[np.float64]
+    v_d: NDArray[np.float64]
+    a_d: NDArray[np.float64]
+    p: NDArray[np.float64]
+    r: NDArray[np.float64]
+    u: NDArray[np.float64]
+    v_cmd: NDArray[np.float64]
+    delta: NDArray[np.float64]
+    eta: NDArray[np.float64]
+    theta_hat: NDArray[np.float64]
+    zeta_hat: NDArray[np.float64]
+    Phi: NDArray[np.float64]
+    w: NDArray[np.float64]
+    info: RunInfo = field(default_factory=RunInfo)
+    extra_series: Mapping[str, NDArray[Any]] = field(default_factory=dict)
 
-    def __getattr__(self, name: str) -> NDArray[np.float64]:
-        series = self.__dict__.get("series", {})
-        if name in series:
-            return series[name]
-        raise AttributeError(name)
+    def __post_init__(self) -> None:
+        for name in SERIES:
+            object.__setattr__(self, name, _read_only(getattr(self, name)))
+        clash = set(self.extra_series) & set(SERIES)
+        if clash or "meta" in self.extra_series:
+            raise ValueError(f"extra_series holds names of series or 'meta': {sorted(clash)}")
+        extra = {name: np.asarray(array).view() for name, array in self.extra_series.items()}  # their own dtype
+        for array in extra.values():
+            array.setflags(write=False)
+        object.__setattr__(self, "extra_series", extra)
+
+    @classmethod
+    def from_arrays(cls, arrays: Mapping[str, ArrayLike], info: RunInfo | None = None) -> SimulationResult:
+        """A result from its series by name (``t`` at least), as ``run.npz`` holds them.
+
+        A name that is no series of :data:`SERIES` goes to :attr:`extra_series`. A series that
+        ``arrays`` lacks (a file from before it was recorded, a hand-made run) is filled with
+        ``steps`` rows and no column, or NaN for the one-value series ``zeta_hat`` and ``Phi``.
+        """
+        steps = len(np.asarray(arrays["t"]))
+        filled: dict[str, NDArray[np.float64]] = {}
+        for name in SERIES:
+            if name in arrays:
+                filled[name] = _read_only(arrays[name])
+            else:
+                filled[name] = np.full(steps, np.nan) if name in _FLAT_SERIES else np.zeros((steps, 0))
+        extra = {name: np.asarray(array) for name, array in arrays.items() if name not in SERIES}
+        return cls(**filled, info=info if info is not None else RunInfo(), extra_series=extra)
+
+    def arrays(self) -> dict[str, NDArray[Any]]:
+        """Every series by name, in the order of :data:`SERIES`, then :attr:`extra_series` (as in ``run.npz``)."""
+        return {**{name: getattr(self, name) for name in SERIES}, **self.extra_series}
 
     @property
     def steps(self) -> int:
         """Number of control samples recorded."""
-        return int(self.series["t"].shape[0])
+        return int(self.t.shape[0])
 
     @property
     def diverged(self) -> bool:
-        """Whether the run stopped early on a non-finite or runaway state."""
-        return bool(self.meta.get("diverged", False))
+        """Whether the run stopped early on a non-finite or runaway state (``info.diverged``)."""
+        return self.info.diverged
 
     @property
     def status(self) -> str:
@@ -100,23 +451,24 @@ class SimulationResult:
         ``settled`` when its final ‖p‖ is at most the scenario's ``settle_tolerance`` (rad,
         default :data:`DEFAULT_SETTLE_TOLERANCE`), else ``not_settled``.
         """
-        if self.meta.get("interrupted"):
+        if self.info.interrupted:
             return "interrupted"
         if self.diverged:
             return "diverged"
-        p = self.series["p"]
+        p = self.p
         final = float(np.linalg.norm(p[-1])) if p.shape[0] else float("nan")
         return "settled" if final <= self.settle_tolerance else "not_settled"
 
     @property
     def settle_tolerance(self) -> float:
-        """Final ‖p‖ in rad at or below which the run is ``settled``."""
-        return float(self.meta.get("settle_tolerance", DEFAULT_SETTLE_TOLERANCE))
+        """Final ‖p‖ in rad at or below which the run is ``settled`` (``info.settle_tolerance`` or the default)."""
+        tolerance = self.info.settle_tolerance
+        return float(DEFAULT_SETTLE_TOLERANCE if tolerance is None else tolerance)
 
     @property
     def torque_limit(self) -> NDArray[np.float64]:
-        """Bound ū in N·m, shape (nv,)."""
-        return np.asarray(self.meta["torque_limit"], dtype=float)
+        """Bound ū in N·m, shape (nv,) (``info.torque_limit``)."""
+        return self.info.torque_limit
 
     def metrics(self) -> dict[str, Any]:
         """Summary figures of the run (the ``metrics.json`` contract).
@@ -128,25 +480,26 @@ class SimulationResult:
         parameters (payload included) for adaptive controllers, else None. A controller that keeps
         counters (the MPC's solves and failed solves) adds ``controller_statistics``.
         """
-        p = self.series["p"]
-        u = self.series["u"]
+        info = self.info
+        p = self.p
+        u = self.u
         limit = self.torque_limit
         norms = np.linalg.norm(p, axis=1) if p.size else np.zeros(0)
         finite = norms[np.isfinite(norms)]
         steps = self.steps
         at_bound = actuator_at_bound(u, limit)  # the actuators' test, as the simulator counted it
-        dt = float(self.meta.get("dt", 0.0))
-        simulated = int(self.meta.get("simulated_steps", steps))  # more than steps with log_every > 1
-        if "saturated_samples" in self.meta:  # counted over every sample by the simulator
-            counts = np.asarray(self.meta["saturated_samples"], dtype=float)
+        dt = float(info.dt)
+        simulated = steps if info.simulated_steps is None else int(info.simulated_steps)  # > steps with log_every > 1
+        if info.saturated_samples is not None:  # counted over every sample by the simulator
+            counts = np.asarray(info.saturated_samples, dtype=float)
             fraction = (counts / simulated).tolist() if simulated else []
-            saturated_time = float(self.meta["saturated_any_samples"]) * dt
+            saturated_time = float(info.saturated_any_samples or 0) * dt
         else:
             fraction = at_bound.mean(axis=0).tolist() if steps else []
             saturated_time = (at_bound.any(axis=1).sum() * dt).item() if steps else 0.0
         metrics = {
-            "robot": self.meta.get("robot"),
-            "controller": self.meta.get("controller"),
+            "robot": info.robot,
+            "controller": info.controller,
             "steps": steps,
             "duration": float(simulated * dt),
             "rms_tracking_error": float(np.sqrt(np.mean(finite**2))) if finite.size else float("nan"),
@@ -154,45 +507,46 @@ class SimulationResult:
             "final_tracking_error": float(norms[-1]) if steps else float("nan"),
             "max_abs_torque": np.abs(u).max(axis=0).tolist() if steps else [],
             "torque_limit": limit.tolist(),
-            "limit_violations": int(self.meta.get("limit_violations", 0)),
+            "limit_violations": int(info.limit_violations),
             "saturated_fraction": fraction,
             "saturated_time_s": saturated_time,
             "parameter_error": self._parameter_error(),
-            "feasibility": self.meta.get("feasibility"),
+            "feasibility": info.feasibility,
             "status": self.status,
             "settle_tolerance": self.settle_tolerance,
             "diverged": self.diverged,
-            "divergence_reason": self.meta.get("divergence_reason"),
-            "diverged_at_s": self.meta.get("diverged_at_s"),
-            "wall_time_s": float(self.meta.get("wall_time_s", float("nan"))),
-            "compile_time_s": float(self.meta.get("compile_time_s", 0.0)),
-            "interrupted": bool(self.meta.get("interrupted", False)),
-            "interrupted_at_s": self.meta.get("interrupted_at_s"),
-            "log_every": int(self.meta.get("log_every", 1)),
-            "outside_range_time_s": float(self.meta.get("outside_range_time_s", 0.0)),
-            "range_excess": self.meta.get("range_excess", {}),
+            "divergence_reason": info.divergence_reason,
+            "diverged_at_s": info.diverged_at_s,
+            "wall_time_s": float(info.wall_time_s),
+            "compile_time_s": float(info.compile_time_s),
+            "interrupted": bool(info.interrupted),
+            "interrupted_at_s": info.interrupted_at_s,
+            "log_every": int(info.log_every),
+            "outside_range_time_s": float(info.outside_range_time_s),
+            "range_excess": info.range_excess,
         }
-        if "controller_statistics" in self.meta:
-            metrics["controller_statistics"] = self.meta["controller_statistics"]
+        if info.controller_statistics is not None:
+            metrics["controller_statistics"] = info.controller_statistics
         return metrics
 
     def _parameter_error(self) -> float | None:
         """‖θ̂(T) − θ‖ / ‖θ‖ against the plant's true parameters, where both are known."""
-        truth = self.meta.get("theta_true")
-        theta = self.series.get("theta_hat")
-        if truth is None or theta is None or not theta.size or not self.steps or self.diverged:
+        true = self.info.theta_true
+        theta = self.theta_hat
+        if true is None or not theta.size or not self.steps or self.diverged:
             return None
-        true = np.asarray(truth, dtype=float)
         return float(np.linalg.norm(theta[-1] - true) / max(float(np.linalg.norm(true)), 1e-12))
 
     def save(self, directory: str | os.PathLike[str]) -> tuple[Path, Path]:
         """Write ``run.npz`` (series and metadata) and ``metrics.json`` into ``directory``, atomically.
 
+        ``run.npz`` holds ``meta``, the JSON of :meth:`RunInfo.to_dict`, then :meth:`arrays`.
+
         Returns:
             The paths of the two files.
         """
         out = Path(directory)
-        arrays: dict[str, Any] = {"meta": np.array(json.dumps(self.meta)), **self.series}
+        arrays: dict[str, Any] = {"meta": np.array(json.dumps(self.info.to_dict())), **self.arrays()}
         run = atomic_write(out / RUN_FILE, lambda handle: np.savez_compressed(handle, **arrays))  # no copy in memory
         metrics = write_json(out / METRICS_FILE, self.metrics())
         return run, metrics
@@ -201,7 +555,11 @@ class SimulationResult:
 def load_result(path: str | os.PathLike[str]) -> SimulationResult:
     """Load a run saved by :meth:`SimulationResult.save` (a run folder or its ``run.npz``).
 
-    Only plain arrays and the JSON metadata are read; pickled objects are never loaded.
+    Only plain arrays and the JSON metadata are read; pickled objects are never loaded. Files
+    written by earlier versions load too: a series they lack is filled as
+    :meth:`SimulationResult.from_arrays` says, a metadata key they lack takes its default, and a
+    key or an array this version does not know is kept (:attr:`RunInfo.extra`,
+    :attr:`SimulationResult.extra_series`).
 
     Raises:
         RunFileError: If there is no ``run.npz``, or it is truncated, corrupt or not a run.
@@ -233,9 +591,13 @@ def load_result(path: str | os.PathLike[str]) -> SimulationResult:
     if not isinstance(meta, dict) or "t" not in series or len(lengths) != 1 or -1 in lengths:
         raise RunFileError(f"{target} is corrupt: its series are missing or of unequal lengths; rerun the simulation")
     check_meta(meta, str(target))
-    for array in series.values():
-        array.setflags(write=False)
-    return SimulationResult(series=series, meta=meta)
+    info = RunInfo.from_dict(meta, str(target))
+    try:
+        return SimulationResult.from_arrays(series, info)
+    except (ValueError, TypeError) as exc:  # an array of text, for instance
+        raise RunFileError(
+            f"{target} is corrupt ({exc}): its series are not arrays of numbers; rerun the simulation"
+        ) from exc
 
 
 #: Keys of a run's metadata that readers use, and the types they must have (``str`` or None allowed).

@@ -20,7 +20,7 @@ from elbowsat.exceptions import ElbowsatWarning, NonFiniteError, OptionError, Re
 from elbowsat.plants.base import Plant
 from elbowsat.plants.sensor import DelayLine, Sensor
 from elbowsat.sim.ranges import outside_range, range_warning
-from elbowsat.sim.result import SimulationResult
+from elbowsat.sim.result import RunInfo, SimulationResult
 from elbowsat.trajectories.base import Reference, Trajectory
 
 __all__ = ["RUNAWAY_VELOCITY", "available_memory", "check_memory", "log_bytes", "simulate"]
@@ -154,8 +154,8 @@ def simulate(
     runaway state (‖q̇‖∞ > :data:`RUNAWAY_VELOCITY`) or when the controller's own state becomes
     non-finite; what was recorded up to then is kept.
 
-    It also stops early, marked ``interrupted`` (``meta["interrupted"]``, with the samples done
-    in ``meta["interrupted_at_step"]``), when ``stop()`` returns true (it is asked before every
+    It also stops early, marked ``interrupted`` (``info.interrupted``, with the samples done
+    in ``info.interrupted_at_step``), when ``stop()`` returns true (it is asked before every
     sample) or on ``KeyboardInterrupt``; only complete samples are kept.
 
     The logs are allocated once, before the loop, after an estimate of their size against the
@@ -175,7 +175,8 @@ def simulate(
         duration: Simulated time in s, finite and positive.
         q0: Initial configuration, shape (nq,).
         progress: Called as ``progress(step, total)`` every 1 % of the run.
-        meta: Extra metadata stored in the result (the scenario, for instance).
+        meta: Extra metadata stored in the result (the scenario, for instance): each key of
+            :class:`~elbowsat.sim.result.RunInfo` sets its field, any other lands in ``info.extra``.
         log_every: Record one control sample in ``log_every`` (≥ 1).
         stop: Asked before each sample; true stops the run, marked interrupted.
 
@@ -358,4 +359,4 @@ def simulate(
         info.update(meta)
     if progress is not None and not interrupted:
         progress(total, total)
-    return SimulationResult(series=series, meta=info)
+    return SimulationResult.from_arrays(series, RunInfo.from_dict(info))

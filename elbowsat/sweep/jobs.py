@@ -144,7 +144,7 @@ def _run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
         if runs_dir is not None and job.keep_run:
             folder = Path(runs_dir) / job.job_id
             result.save(folder)
-            write_json(folder / "scenario.json", result.meta["scenario"])
+            write_json(folder / "scenario.json", result.info.scenario)
         metrics = result.metrics()
         line = None
         if job.analysis is not None:

@@ -58,9 +58,7 @@ def metric_keys() -> list[str]:
     """The keys of ``metrics.json``, read from :meth:`SimulationResult.metrics` itself."""
     from elbowsat.sim.result import SimulationResult
 
-    empty = SimulationResult(
-        series={"t": np.zeros(0), "p": np.zeros((0, 0)), "u": np.zeros((0, 0))}, meta={"torque_limit": []}
-    )
+    empty = SimulationResult.from_arrays({"t": np.zeros(0)})
     return list(empty.metrics())
 
 

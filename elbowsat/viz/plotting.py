@@ -61,7 +61,7 @@ def _transient(result: SimulationResult) -> float | None:
 
     None when the move fills more than half the run: the whole axis shows it well enough.
     """
-    t, q_d = result.series["t"], result.series["q_d"]
+    t, q_d = result.t, result.q_d
     if len(t) < 3:
         return None
     moving = np.nonzero(np.abs(np.diff(q_d, axis=0)).max(axis=1) > 1e-9)[0]
@@ -76,7 +76,7 @@ def _inset(ax: Axes, result: SimulationResult, draw: Callable[[Axes, slice], Non
     end = _transient(result)
     if end is None:
         return None
-    t = result.series["t"]
+    t = result.t
     samples = slice(0, int(np.searchsorted(t - t[0], end)) + 1)
     inset = ax.inset_axes((0.56, 0.1, 0.42, 0.55))
     draw(inset, samples)
@@ -87,16 +87,16 @@ def _inset(ax: Axes, result: SimulationResult, draw: Callable[[Axes, slice], Non
 
 
 def _names(result: SimulationResult) -> list[str]:
-    names = result.meta.get("joint_names")
-    nv = result.series["v"].shape[1]
+    names = result.info.joint_names
+    nv = result.v.shape[1]
     return list(names) if names and len(names) == nv else [f"joint {i + 1}" for i in range(nv)]
 
 
 def plot_positions(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
     """Fig. 2: positions q_i against the desired q_d,i (tracking error p_i when nq ≠ nv)."""
-    t, q, q_d = result.series["t"], result.series["q"], result.series["q_d"]
-    same = q.shape[1] == result.series["v"].shape[1]
-    figure, axs = _joint_axes(result.series["v"].shape[1], axes, "Positions" if same else "Tracking error p")
+    t, q, q_d = result.t, result.q, result.q_d
+    same = q.shape[1] == result.v.shape[1]
+    figure, axs = _joint_axes(result.v.shape[1], axes, "Positions" if same else "Tracking error p")
     for i, (ax, name) in enumerate(zip(axs, _names(result), strict=True)):
         if same:
             ax.plot(t, q_d[:, i], "--", color="0.4", label="desired")
@@ -109,7 +109,7 @@ def plot_positions(result: SimulationResult, axes: Sequence[Axes] | None = None)
 
             _inset(ax, result, inset)
         else:
-            ax.plot(t, result.series["p"][:, i])
+            ax.plot(t, result.p[:, i])
             ax.set_ylabel(f"p{i + 1} [rad]")
         ax.set_title(name, fontsize="small")
     if same:
@@ -119,7 +119,7 @@ def plot_positions(result: SimulationResult, axes: Sequence[Axes] | None = None)
 
 def plot_velocities(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
     """Fig. 3: velocities q̇_i against the desired q̇_d,i."""
-    t, v, v_d = result.series["t"], result.series["v"], result.series["v_d"]
+    t, v, v_d = result.t, result.v, result.v_d
     figure, axs = _joint_axes(v.shape[1], axes, "Velocities")
     for i, (ax, name) in enumerate(zip(axs, _names(result), strict=True)):
         ax.plot(t, v_d[:, i], "--", color="0.4", label="desired")
@@ -132,7 +132,7 @@ def plot_velocities(result: SimulationResult, axes: Sequence[Axes] | None = None
 
 def plot_controls(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
     """Fig. 4: controls u_i against their bounds ±ū_i, with the required v_i before saturation."""
-    t, u, v_cmd = result.series["t"], result.series["u"], result.series["v_cmd"]
+    t, u, v_cmd = result.t, result.u, result.v_cmd
     limit = result.torque_limit
     figure, axs = _joint_axes(u.shape[1], axes, "Controls")
     for i, (ax, name) in enumerate(zip(axs, _names(result), strict=True)):
@@ -165,20 +165,20 @@ def plot_controls(result: SimulationResult, axes: Sequence[Axes] | None = None) 
 def plot_estimates(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
     """Fig. 5: parameter estimates θ̂ with the plant's true values (above), the robust estimate ζ̂ (below).
 
-    The true base parameters θ (``meta["theta_true"]``, where the run knows them) are dashed lines
+    The true base parameters θ (``info.theta_true``, where the run knows them) are dashed lines
     in the colour of their estimate. θ̂ is in SI units: each base parameter is a combination of
     masses (kg), first moments (kg·m) and inertias (kg·m²). When ζ̂ stays constant over the run,
     its panel says so instead of drawing a flat line.
     """
-    t, theta, zeta = result.series["t"], result.series["theta_hat"], result.series["zeta_hat"]
+    t, theta, zeta = result.t, result.theta_hat, result.zeta_hat
     if axes is None:
         figure = Figure(figsize=(9.0, 6.0), layout="constrained")
         axs = list(figure.subplots(2, 1, sharex=True, height_ratios=(3, 1)))
         figure.suptitle("Estimates")
     else:
         figure, axs = axes[0].figure, list(axes)  # type: ignore[assignment]
-    names = result.meta.get("controller_settings", {}).get("parameter_names")
-    truth: list[float] = list(result.meta.get("theta_true") or [])
+    names = (result.info.controller_settings or {}).get("parameter_names")
+    truth = result.info.theta_true if result.info.theta_true is not None else np.zeros(0)
     known = len(truth) == theta.shape[1] > 0
     for j in range(theta.shape[1]):
         label = (names[j] if names and j < len(names) else f"θ{j + 1}") if theta.shape[1] <= 12 else None
@@ -215,7 +215,7 @@ def plot_estimates(result: SimulationResult, axes: Sequence[Axes] | None = None)
 
 def plot_filtered_error(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
     """Fig. 6: the filtered error r_i of (5) and the auxiliary state η_i of (16)."""
-    t, r, eta = result.series["t"], result.series["r"], result.series["eta"]
+    t, r, eta = result.t, result.r, result.eta
     figure, axs = _joint_axes(r.shape[1], axes, "Filtered error r and auxiliary state η")
     for i, (ax, name) in enumerate(zip(axs, _names(result), strict=True)):
         ax.plot(t, r[:, i], label="r")
@@ -274,8 +274,8 @@ def plot_comparison_error(results: Mapping[str, SimulationResult], ax: Axes | No
     else:
         figure = ax.figure  # type: ignore[assignment]
     for name, result in results.items():
-        norm = np.linalg.norm(result.series["p"], axis=1)
-        ax.semilogy(result.series["t"], np.maximum(norm, 1e-8), **_style(name, bool(result.meta.get("reference"))))
+        norm = np.linalg.norm(result.p, axis=1)
+        ax.semilogy(result.t, np.maximum(norm, 1e-8), **_style(name, bool(result.info.reference)))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("‖p‖ [rad]")
     ax.set_title("Tracking error")
@@ -288,12 +288,12 @@ def plot_comparison_torques(
 ) -> tuple[Figure, list[Axes]]:
     """Each joint's torque u_i(t) for every controller, against its bounds ±ū_i."""
     first = next(iter(results.values()))
-    nv = first.series["u"].shape[1]
+    nv = first.u.shape[1]
     figure, axs = _joint_axes(nv, axes, "Torques against their bounds")
     limit = first.torque_limit
     for name, result in results.items():
         for i, ax in enumerate(axs):
-            ax.plot(result.series["t"], result.series["u"][:, i], **_style(name, bool(result.meta.get("reference"))))
+            ax.plot(result.t, result.u[:, i], **_style(name, bool(result.info.reference)))
     for i, (ax, joint) in enumerate(zip(axs, _names(first), strict=True)):
         for sign in (-1, 1):
             ax.axhline(sign * limit[i], color="tab:red", ls=":", lw=1.0)
@@ -308,16 +308,16 @@ def plot_comparison_positions(
 ) -> tuple[Figure, list[Axes]]:
     """Each joint's position for every controller against the desired one (error p_i when nq ≠ nv)."""
     first = next(iter(results.values()))
-    nv = first.series["v"].shape[1]
-    same = first.series["q"].shape[1] == nv
+    nv = first.v.shape[1]
+    same = first.q.shape[1] == nv
     figure, axs = _joint_axes(nv, axes, "Positions" if same else "Tracking error p")
     for i, ax in enumerate(axs):
         if same:
-            ax.plot(first.series["t"], first.series["q_d"][:, i], color="0.3", ls=":", lw=1.5, label="desired")
+            ax.plot(first.t, first.q_d[:, i], color="0.3", ls=":", lw=1.5, label="desired")
     for name, result in results.items():
         key = "q" if same else "p"
         for i, ax in enumerate(axs):
-            ax.plot(result.series["t"], result.series[key][:, i], **_style(name, bool(result.meta.get("reference"))))
+            ax.plot(result.t, getattr(result, key)[:, i], **_style(name, bool(result.info.reference)))
     for i, (ax, joint) in enumerate(zip(axs, _names(first), strict=True)):
         ax.set_ylabel(f"q{i + 1} [rad]" if same else f"p{i + 1} [rad]")
         ax.set_title(joint, fontsize="small")

@@ -5,7 +5,7 @@
 
 A single run gets its positions q with q_d; the tracking error ‖p‖; the torques u_i / ū_i with
 the required control v_i / ū_i before saturation, against ±1 (±ū); θ̂ with the plant's true
-base parameters (``meta["theta_true"]``) where known; r; and η. A comparison gets one curve per
+base parameters (``info.theta_true``) where known; r; and η. A comparison gets one curve per
 controller: the position and the torque of the joint chosen on the page, ‖p‖, the relative error
 ‖θ̂ − θ‖ / ‖θ‖ (‖θ̂‖ when θ is unknown), ‖r‖ and ‖η‖.
 
@@ -59,7 +59,7 @@ def report_data(runs: Sequence[tuple[str, SimulationResult]], title: str, *, spe
     charts = _single(runs[0][1], t, grid) if len(runs) == 1 else _comparison(runs, t, grid)
     x = t[pick.x] - t[0] if len(t) else t
     arrays = [_decimate(y, pick) for y in grid]
-    ends = [float(run.series["t"][-1] - run.series["t"][0]) for _, run in runs if len(run.series["t"])]
+    ends = [float(run.t[-1] - run.t[0]) for _, run in runs if len(run.t)]
     document = {
         "title": title,
         "speed": float(speed),
@@ -79,34 +79,34 @@ def report_data(runs: Sequence[tuple[str, SimulationResult]], title: str, *, spe
 
 
 def _single(run: SimulationResult, t: NDArray[np.float64], grid: list[NDArray[np.float64]]) -> list[dict[str, Any]]:
-    s = run.series
     names = _joint_names(run)
     charts = []
-    nv = s["p"].shape[1] if "p" in s else 0
-    if "q" in s and "q_d" in s and s["q"].shape[1] == nv:
+    nv = run.p.shape[1]
+    if nv and run.q.shape[1] == nv == run.q_d.shape[1]:
         series = []
         for i, name in enumerate(names):
-            series.append(_curve(grid, f"q{i + 1} {name}", _aligned(s["q"][:, i], run, t), COLORS[i % 10]))
-            series.append(_curve(grid, f"q_d{i + 1}", _aligned(s["q_d"][:, i], run, t), COLORS[i % 10], dash=True))
+            series.append(_curve(grid, f"q{i + 1} {name}", _aligned(run.q[:, i], run, t), COLORS[i % 10]))
+            series.append(_curve(grid, f"q_d{i + 1}", _aligned(run.q_d[:, i], run, t), COLORS[i % 10], dash=True))
         charts.append(_chart("positions", "Positions q (solid) and desired q_d (dashed)", "rad", series))
-    elif "p" in s:  # nq ≠ nv: the error per joint
+    elif nv:  # nq ≠ nv: the error per joint
         series = [
-            _curve(grid, f"p{i + 1} {n}", _aligned(s["p"][:, i], run, t), COLORS[i % 10]) for i, n in enumerate(names)
+            _curve(grid, f"p{i + 1} {n}", _aligned(run.p[:, i], run, t), COLORS[i % 10]) for i, n in enumerate(names)
         ]
         charts.append(_chart("positions", "Tracking error p = q ⊖ q_d per joint", "rad", series))
-    if "p" in s:
-        norm = np.linalg.norm(s["p"], axis=1)
+    if nv:
+        norm = np.linalg.norm(run.p, axis=1)
         charts.append(
             _chart("error", "Tracking error ‖p‖", "rad", [_curve(grid, "‖p‖", _aligned(norm, run, t), COLORS[0])])
         )
-    if "u" in s:
+    if run.u.shape[1]:
         charts.append(_torques(run, t, grid, names))
-    if "theta_hat" in s and s["theta_hat"].size:
+    if run.theta_hat.size:
         charts.append(_estimates(run, t, grid))
     for key, title, unit in (("r", "Filtered error r of (5)", "rad/s"), ("eta", "Auxiliary state η of (16)", "rad/s")):
-        if key in s and s[key].size:
+        values = getattr(run, key)
+        if values.size:
             series = [
-                _curve(grid, f"{key}{i + 1} {name}", _aligned(s[key][:, i], run, t), COLORS[i % 10])
+                _curve(grid, f"{key}{i + 1} {name}", _aligned(values[:, i], run, t), COLORS[i % 10])
                 for i, name in enumerate(names)
             ]
             charts.append(_chart(key, title, unit, series))
@@ -115,14 +115,14 @@ def _single(run: SimulationResult, t: NDArray[np.float64], grid: list[NDArray[np
 
 def _torques(run: SimulationResult, t: NDArray[np.float64], grid: list[Any], names: list[str]) -> dict[str, Any]:
     """u_i / ū_i (solid) and v_i / ū_i before saturation (dashed), against ±1."""
-    s, limit = run.series, np.asarray(run.torque_limit, dtype=float)
+    limit = run.torque_limit
     series, peak = [], 1.0
     for i, name in enumerate(names):
-        u = s["u"][:, i] / limit[i]
+        u = run.u[:, i] / limit[i]
         series.append(_curve(grid, f"u{i + 1}/ū{i + 1} {name}", _aligned(u, run, t), COLORS[i % 10], scale=limit[i]))
         peak = max(peak, float(np.nanmax(np.abs(u), initial=0.0)))
-        if "v_cmd" in s:
-            v = s["v_cmd"][:, i] / limit[i]
+        if run.v_cmd.shape[1]:
+            v = run.v_cmd[:, i] / limit[i]
             series.append(
                 _curve(grid, f"v{i + 1}/ū{i + 1}", _aligned(v, run, t), COLORS[i % 10], dash=True, scale=limit[i])
             )
@@ -135,9 +135,9 @@ def _torques(run: SimulationResult, t: NDArray[np.float64], grid: list[Any], nam
 
 
 def _estimates(run: SimulationResult, t: NDArray[np.float64], grid: list[Any]) -> dict[str, Any]:
-    theta = run.series["theta_hat"]
-    truth = run.meta.get("theta_true")
-    names = (run.meta.get("controller_settings") or {}).get("parameter_names") or []
+    theta = run.theta_hat
+    truth = run.info.theta_true
+    names = (run.info.controller_settings or {}).get("parameter_names") or []
     series = []
     for k in range(theta.shape[1]):
         name = str(names[k]) if k < len(names) else f"θ{k + 1}"
@@ -161,37 +161,36 @@ def _comparison(
     names = _joint_names(first)
     nv = len(names)
     positions, torques, errors, thetas, rs, etas = [], [], [], [], [], []
-    same = first.series["q"].shape[1] == nv
+    same = first.q.shape[1] == nv
     for i in range(nv):
-        desired = first.series["q_d"][:, i] if same else np.zeros(len(first.series["t"]))
+        desired = first.q_d[:, i] if same else np.zeros(len(first.t))
         positions.append(
             _curve(grid, f"desired q_d{i + 1}", _aligned(desired, first, t), "#000000", dash=True, joint=i)
         )
     theta_title = "‖θ̂‖"
     for c, (label, run) in enumerate(runs):
-        s, color = run.series, COLORS[c % 10]
-        limit = np.asarray(run.torque_limit, dtype=float)
+        color = COLORS[c % 10]
+        limit = run.torque_limit
         for i in range(nv):
-            q = s["q"][:, i] if same else s["p"][:, i]
+            q = run.q[:, i] if same else run.p[:, i]
             positions.append(_curve(grid, label, _aligned(q, run, t), color, joint=i))
             torques.append(
-                _curve(grid, label, _aligned(s["u"][:, i] / limit[i], run, t), color, joint=i, scale=limit[i])
+                _curve(grid, label, _aligned(run.u[:, i] / limit[i], run, t), color, joint=i, scale=limit[i])
             )
-        errors.append(_curve(grid, label, _aligned(np.linalg.norm(s["p"], axis=1), run, t), color))
-        if "theta_hat" in s and s["theta_hat"].size:
-            truth = run.meta.get("theta_true")
-            theta = s["theta_hat"]
-            if truth is not None and len(truth) == theta.shape[1]:
-                true = np.asarray(truth, dtype=float)
+        errors.append(_curve(grid, label, _aligned(np.linalg.norm(run.p, axis=1), run, t), color))
+        if run.theta_hat.size:
+            true = run.info.theta_true
+            theta = run.theta_hat
+            if true is not None and len(true) == theta.shape[1]:
                 value = np.linalg.norm(theta - true, axis=1) / max(float(np.linalg.norm(true)), 1e-12)
                 theta_title = "Relative parameter error ‖θ̂ − θ‖ / ‖θ‖ (θ: the plant's true base parameters)"
             else:
                 value = np.linalg.norm(theta, axis=1)
             thetas.append(_curve(grid, label, _aligned(value, run, t), color))
-        if "r" in s and s["r"].size:
-            rs.append(_curve(grid, label, _aligned(np.linalg.norm(s["r"], axis=1), run, t), color))
-        if "eta" in s and s["eta"].size:
-            etas.append(_curve(grid, label, _aligned(np.linalg.norm(s["eta"], axis=1), run, t), color))
+        if run.r.size:
+            rs.append(_curve(grid, label, _aligned(np.linalg.norm(run.r, axis=1), run, t), color))
+        if run.eta.size:
+            etas.append(_curve(grid, label, _aligned(np.linalg.norm(run.eta, axis=1), run, t), color))
     title = "Position of the chosen joint: q per controller, desired q_d dashed" if same else "Tracking error p"
     charts = [_chart("positions", title, "rad", positions)]
     charts.append(_chart("error", "Tracking error ‖p‖ per controller", "rad", errors))
@@ -250,19 +249,19 @@ def _curve(
 
 
 def _joint_names(run: SimulationResult) -> list[str]:
-    nv = run.series["p"].shape[1] if "p" in run.series else run.series["q"].shape[1]
-    names = run.meta.get("joint_names")
+    nv = run.p.shape[1] or run.q.shape[1]
+    names = run.info.joint_names
     return [str(n) for n in names] if names and len(names) == nv else [f"joint {i + 1}" for i in range(nv)]
 
 
 def _common_time(runs: Sequence[SimulationResult]) -> NDArray[np.float64]:
     """The time axis of the page: the samples of the longest run."""
-    return np.asarray(max((run.series["t"] for run in runs), key=len), dtype=float)
+    return np.asarray(max((run.t for run in runs), key=len), dtype=float)
 
 
 def _aligned(y: NDArray[np.float64], run: SimulationResult, t: NDArray[np.float64]) -> NDArray[np.float64]:
     """``y`` on the page's time axis: as is when the run's samples are its first ones, else interpolated."""
-    own = np.asarray(run.series["t"], dtype=float)
+    own = np.asarray(run.t, dtype=float)
     y = np.asarray(y, dtype=float)
     if len(own) <= len(t) and np.allclose(own, t[: len(own)]):
         return np.concatenate([y, np.full(len(t) - len(own), np.nan)])

@@ -81,7 +81,7 @@ def replay_runs(source: RunSource | ComparisonResult) -> tuple[str, list[ReplayR
 
 
 def _single(run: SimulationResult, origin: Path | None) -> ReplayRun:
-    controller = str(run.meta.get("controller", "run"))
+    controller = str(run.info.controller or "run")
     return ReplayRun(node_name(controller), _title(run), run, origin)
 
 
@@ -111,7 +111,7 @@ def _load(run_file: Path) -> SimulationResult:
 
 
 def _title(run: SimulationResult) -> str:
-    return f"{Path(str(run.meta.get('robot', 'robot'))).stem} · {run.meta.get('controller', 'run')}"
+    return f"{Path(run.info.robot or 'robot').stem} · {run.info.controller or 'run'}"
 
 
 def run_robot(run: SimulationResult, origin: Path | None, cache: dict[str, Robot]) -> Robot:
@@ -125,21 +125,21 @@ def run_robot(run: SimulationResult, origin: Path | None, cache: dict[str, Robot
     Raises:
         ReplayError: If the robot cannot be loaded or does not match the run's q.
     """
-    meta = run.meta
-    scenario = meta.get("scenario") or {}
-    name = meta.get("robot") or scenario.get("robot")
-    where = origin if origin is not None else f"the run of {meta.get('controller', '?')}"
+    info = run.info
+    scenario = info.scenario or {}
+    name = info.robot or scenario.get("robot")
+    where = origin if origin is not None else f"the run of {info.controller or '?'}"
     if not name:
         raise ReplayError(f"cannot replay {where}: its metadata name no robot")
     target: str | Path = str(name)
     if name not in ROBOTS:  # a URDF: where it was simulated, or as given, or beside the run
-        candidates = [Path(str(p)).expanduser() for p in (meta.get("urdf_path"), name) if p]
+        candidates = [Path(str(p)).expanduser() for p in (info.urdf_path, name) if p]
         if origin is not None:
             candidates.append(origin / str(name))
         found = next((p for p in candidates if p.is_file()), None)
-        if found is None and meta.get("urdf_path"):
+        if found is None and info.urdf_path:
             raise ReplayError(
-                f"cannot replay {where}: its URDF {meta['urdf_path']} (from the run's metadata) no longer exists;"
+                f"cannot replay {where}: its URDF {info.urdf_path} (from the run's metadata) no longer exists;"
                 " put the URDF back there, or beside the run"
             )
         target = found if found is not None else str(name)
@@ -151,9 +151,9 @@ def run_robot(run: SimulationResult, origin: Path | None, cache: dict[str, Robot
         except (ElbowsatError, OSError) as exc:
             raise ReplayError(f"cannot replay {where}: {exc}") from exc
     robot = cache[key]
-    q = run.series.get("q")
-    if q is None or q.ndim != 2 or q.shape[1] != robot.nq or "q_d" not in run.series or "t" not in run.series:
-        shape = None if q is None else q.shape
+    q, q_d = run.q, run.q_d
+    if q.ndim != 2 or q.shape[1] != robot.nq or q_d.ndim != 2 or q_d.shape[1] != robot.nq:
+        shape = q.shape
         raise ReplayError(f"cannot replay {where}: it needs t, q and q_d with nq = {robot.nq}; q has shape {shape}")
     return robot
 

@@ -92,7 +92,7 @@ def make_actor(
         fps: Key frames per second of run time, at most.
         geometry: The meshes to draw (visual or collision); empty for spheres and cylinders.
     """
-    q, q_d, t = run.series["q"], run.series["q_d"], run.series["t"]
+    q, q_d, t = run.q, run.q_d, run.t
     finite = np.isfinite(q).all(axis=1) & np.isfinite(q_d).all(axis=1) & np.isfinite(t)
     if len(t) == 0:
         raise ReplayError(f"cannot replay {label}: the run has no samples")

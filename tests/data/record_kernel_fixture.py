@@ -29,7 +29,7 @@ def record(name: str, samples: int) -> dict[str, np.ndarray]:
     data["duration"] = samples * float(data["dt"])
     scenario = Scenario.from_dict(data)
     setup = scenario.build()
-    series = simulate(setup.controller, setup.plant, setup.trajectory, scenario.duration).series
+    series = simulate(setup.controller, setup.plant, setup.trajectory, scenario.duration).arrays()
     inputs = {key: np.array(series[key][:samples]) for key in ("q", "v", "q_d", "v_d", "a_d")}
     setup.controller.reset()
     u = [setup.controller.update(*(inputs[key][k] for key in ("q", "v", "q_d", "v_d", "a_d"))) for k in range(samples)]

@@ -31,9 +31,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         for name in CASES:
             result = run_case(name, Path(folder))
-            meta = {key: result.meta[key] for key in (*COUNTS, "divergence_reason")}
+            meta = {key: result.info.to_dict()[key] for key in (*COUNTS, "divergence_reason")}
             arrays[f"{name}/meta"] = np.array(json.dumps(meta))
-            arrays.update({f"{name}/{key}": np.asarray(value) for key, value in result.series.items()})
+            arrays.update({f"{name}/{key}": np.asarray(value) for key, value in result.arrays().items()})
             print(name, result.steps, "rows", result.status)
     np.savez_compressed(FIXTURE, **arrays)
     print("wrote", FIXTURE, "on commit", commit, "in", environment())

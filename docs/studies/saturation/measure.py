@@ -259,16 +259,16 @@ def _summary(series: dict[str, np.ndarray], limit: np.ndarray, Lambda: np.ndarra
 def _common(scenario: Scenario, result: SimulationResult) -> tuple[dict[str, Any], Setup]:
     """The measurements of every run, and a fresh setup (controller and plant) for the replays."""
     setup = scenario.build()
-    series = result.series
+    series = result.arrays()
     limit = result.torque_limit
-    u_max = np.abs(series["u"]).max(axis=0) / limit if result.steps else np.zeros_like(limit)
+    u_max = np.abs(result.u).max(axis=0) / limit if result.steps else np.zeros_like(limit)
     out: dict[str, Any] = {
         "u_ratio_max": float(u_max.max()),
-        "theta_true": result.meta.get("theta_true"),
-        "names": result.meta.get("controller_settings", {}).get("parameter_names"),
+        "theta_true": None if result.info.theta_true is None else result.info.theta_true.tolist(),
+        "names": (result.info.controller_settings or {}).get("parameter_names"),
         "summary": _summary(series, limit, getattr(setup.controller, "Lambda", None)),
     }
-    theta = series["theta_hat"]
+    theta = result.theta_hat
     if out["theta_true"] is not None and theta.size and not result.diverged:
         truth = np.asarray(out["theta_true"])
         err = norms(theta - truth) / np.linalg.norm(truth)
@@ -287,9 +287,9 @@ def measure_elbow(scenario: Scenario, result: SimulationResult) -> dict[str, Any
     out, setup = _common(scenario, result)
     if scenario.controller == "literal":
         with np.errstate(over="ignore", invalid="ignore"):  # the diverging tail overflows
-            out["literal"] = _literal_gains(setup.controller, result.series)
+            out["literal"] = _literal_gains(setup.controller, result.arrays())
     if scenario.controller == "proposed" and not result.diverged:
-        out["proposed"] = _proposed_analysis(setup.controller, result.series, result.torque_limit)
+        out["proposed"] = _proposed_analysis(setup.controller, result.arrays(), result.torque_limit)
     return out
 
 
@@ -297,8 +297,7 @@ def measure_arm(scenario: Scenario, result: SimulationResult) -> dict[str, Any]:
     """Part 6: every run's, plus whether the final pose can be held and whether the run stayed finite."""
     out, setup = _common(scenario, result)
     if scenario.controller == "proposed" and not result.diverged:
-        out["proposed"] = _proposed_analysis(setup.controller, result.series, result.torque_limit)
+        out["proposed"] = _proposed_analysis(setup.controller, result.arrays(), result.torque_limit)
     out["hold_ratio"] = _hold_ratio(scenario, setup)
-    series = result.series
-    out["finite"] = bool(all(np.isfinite(series[k]).all() for k in ("q", "v", "u", "eta", "theta_hat")))
+    out["finite"] = bool(all(np.isfinite(getattr(result, k)).all() for k in ("q", "v", "u", "eta", "theta_hat")))
     return out

@@ -257,7 +257,7 @@ def _record(part: Part, row: dict[str, Any], analysis: dict[str, Any], folder: P
     run = folder / "runs" / row["job_id"]
     if run.is_dir():
         result = load_result(run)
-        record["series"] = {**result.series, "limit": result.torque_limit}
+        record["series"] = {**result.arrays(), "limit": result.torque_limit}
     return record
 
 
