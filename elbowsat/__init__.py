@@ -41,7 +41,8 @@ from elbowsat.models.regressor import ElbowPaperRegressor, Regressor, SlotineLiR
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.plants.pinocchio import PinocchioPlant
 from elbowsat.sim import Scenario, default_scenario, load_scenario
-from elbowsat.sim.result import RunInfo, SimulationResult, load_result
+from elbowsat.sim.result import SimulationResult, load_result
+from elbowsat.sim.run_info import RunInfo
 from elbowsat.sim.simulation import simulate
 from elbowsat.trajectories import Cubic, FileTrajectory, Quintic, Reference, Trajectory, Waypoints
 from elbowsat.viz.replay import replay  # meshcat is imported only when a replay is asked for

@@ -23,7 +23,8 @@ from numpy.typing import NDArray
 import elbowsat
 from elbowsat.exceptions import RunFileError
 from elbowsat.models.actuators import at_bound
-from elbowsat.sim.result import DEFAULT_SETTLE_TOLERANCE, SERIES, RunInfo, SimulationResult
+from elbowsat.sim.result import DEFAULT_SETTLE_TOLERANCE, SERIES, SimulationResult
+from elbowsat.sim.run_info import RunInfo
 
 METRIC_KEYS = {
     "robot",

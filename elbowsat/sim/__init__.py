@@ -2,8 +2,9 @@
 
 :mod:`~elbowsat.sim.scenario` (``Scenario``, built and run), :mod:`~elbowsat.sim.schema` (its
 keys), :mod:`~elbowsat.sim.loading` (files and shipped scenarios), :mod:`~elbowsat.sim.simulation`
-(the sampled closed loop), :mod:`~elbowsat.sim.result` (``SimulationResult`` and its ``RunInfo``, metrics, run.npz)
-and :mod:`~elbowsat.sim.feasibility` (what the true plant needs against what its actuators give).
+(the sampled closed loop), :mod:`~elbowsat.sim.result` (``SimulationResult``, metrics, run.npz),
+:mod:`~elbowsat.sim.run_info` (its typed metadata, ``RunInfo``) and :mod:`~elbowsat.sim.feasibility`
+(what the true plant needs against what its actuators give).
 """
 
 from elbowsat._version import versions
@@ -14,10 +15,10 @@ from elbowsat.sim.result import (
     RUN_FILE,
     SERIES,
     STATUSES,
-    RunInfo,
     SimulationResult,
     load_result,
 )
+from elbowsat.sim.run_info import RunInfo
 from elbowsat.sim.scenario import Scenario, Setup, default_disturbance, default_scenario
 from elbowsat.sim.schema import scenario_keys
 from elbowsat.sim.simulation import RUNAWAY_VELOCITY, available_memory, check_memory, log_bytes, simulate

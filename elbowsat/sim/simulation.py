@@ -20,7 +20,8 @@ from elbowsat.exceptions import ElbowsatWarning, NonFiniteError, OptionError, Re
 from elbowsat.plants.base import Plant
 from elbowsat.plants.sensor import DelayLine, Sensor
 from elbowsat.sim.ranges import outside_range, range_warning
-from elbowsat.sim.result import RunInfo, SimulationResult
+from elbowsat.sim.result import SimulationResult
+from elbowsat.sim.run_info import RunInfo
 from elbowsat.trajectories.base import Reference, Trajectory
 
 __all__ = ["RUNAWAY_VELOCITY", "available_memory", "check_memory", "log_bytes", "simulate"]
@@ -176,7 +177,7 @@ def simulate(
         q0: Initial configuration, shape (nq,).
         progress: Called as ``progress(step, total)`` every 1 % of the run.
         meta: Extra metadata stored in the result (the scenario, for instance): each key of
-            :class:`~elbowsat.sim.result.RunInfo` sets its field, any other lands in ``info.extra``.
+            :class:`~elbowsat.sim.run_info.RunInfo` sets its field, any other lands in ``info.extra``.
         log_every: Record one control sample in ``log_every`` (≥ 1).
         stop: Asked before each sample; true stops the run, marked interrupted.
 
