@@ -154,7 +154,7 @@ def _page(rows: list[dict[str, Any]], seconds: float) -> str:
     lines += [
         "",
         "A URDF without effort limits runs once you give `plant.torque_limit` (the double pendulums,",
-        "for instance: `tests/test_zoo.py` runs one with ū = 5 N·m).",
+        "for instance: `tests/models/test_zoo.py` runs one with ū = 5 N·m).",
         "",
     ]
     return "\n".join(lines)

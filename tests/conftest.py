@@ -4,7 +4,7 @@ The analytic elbow is typed from the paper, eq. (53) with Table 1, with the corr
 ERRATA 1 and the corrected regressor of ERRATA 2. It is the independent truth that the
 Pinocchio-based code is checked against.
 
-The replay tests (``tests/test_replay_*.py``) share the runs and pages at the end of this file, each
+The replay tests (``tests/viz/test_replay_*.py``) share the runs and pages at the end of this file, each
 made once per session; their helpers are in ``tests/replay_helpers.py``.
 """
 
@@ -285,7 +285,7 @@ def rotor(tmp_path_factory: pytest.TempPathFactory) -> elbowsat.Robot:
     return elbowsat.load_robot(str(path))
 
 
-# --- replays: the runs and pages that tests/test_replay_*.py share -----------------------------
+# --- replays: the runs and pages that tests/viz/test_replay_*.py share -----------------------------
 
 
 @pytest.fixture(scope="session")

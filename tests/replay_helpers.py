@@ -1,4 +1,4 @@
-"""Helpers of the replay tests (``tests/test_replay_*.py`` and their fixtures in ``tests/conftest.py``).
+"""Helpers of the replay tests (``tests/viz/test_replay_*.py`` and their fixtures in ``tests/conftest.py``).
 
 A replay page embeds meshcat's drawing commands (msgpack blobs) and the plots' data in one gzipped,
 base64 payload described by a JSON manifest: :func:`_payload`, :func:`_commands`, :func:`_report`,

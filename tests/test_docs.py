@@ -36,15 +36,15 @@ ROOT = Path(__file__).resolve().parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 #: Python blocks not run here, by (file name, first line), with the reason.
 NOT_RUN = {
-    ("replay.md", "import elbowsat"): "needs a run folder and starts a meshcat server (tests/test_replay_*.py)",
+    ("replay.md", "import elbowsat"): "needs a run folder and starts a meshcat server (tests/viz/test_replay_*.py)",
     (
         "sweep.md",
         "from elbowsat.sweep import load_sweep, load_table, run_sweep",
-    ): "runs a whole sweep (tests/test_sweep.py)",
+    ): "runs a whole sweep (tests/sweep/test_sweep.py)",
     (
         "sweep.md",
         "from elbowsat.sweep import ProcessPoolBackend, load_analysis, run_sweep",
-    ): "runs several sweeps on one pool (tests/test_sweep_studies.py)",
+    ): "runs several sweeps on one pool (tests/sweep/test_sweep_studies.py)",
 }
 
 
@@ -161,7 +161,7 @@ def test_toml_blocks_are_scenarios(block, workdir, monkeypatch):
             schema.parse_toml(text, "both.toml")
         return
     data = schema.parse_toml(text, path.name)
-    if "base" in data:  # a sweep file (docs/sweep.md): tests/test_sweep.py checks those
+    if "base" in data:  # a sweep file (docs/sweep.md): tests/sweep/test_sweep.py checks those
         from elbowsat.sweep import load_sweep
 
         load_sweep(data)

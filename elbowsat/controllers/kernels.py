@@ -9,7 +9,7 @@ None, from the environment variable :data:`KERNEL_VARIABLE`:
 - ``"numba"``: the compiled kernel, or a one-line :class:`~elbowsat.exceptions.MissingExtraError`;
 - ``"numpy"``: the numpy path (of :class:`~elbowsat.controllers.adaptive.law.AdaptiveSaturatedController`).
 
-Both give the same torques: ``tests/test_sample_kernel.py`` holds ``proposed``'s two kernels within
+Both give the same torques: ``tests/controllers/test_sample_kernel.py`` holds ``proposed``'s two kernels within
 1e-10 of each quantity's scale of each other and of a recorded run (measured: 2e-12 at most). numba
 is imported only here, and only when a controller is built.
 """

@@ -7,7 +7,7 @@ How the URDF is read (so that MuJoCo's model is the one Pinocchio reads, to roun
   geometry), ``balanceinertia="false"`` and ``boundmass = boundinertia = 0`` (no inertia is altered
   or dropped), and ``fusestatic="true"``: a body welded to its parent is merged into it, its
   inertia added exactly (as Pinocchio's model does with fixed joints), which saves MuJoCo a
-  quarter of its step on Panda; the mass matrices agree to 1e-12 (``tests/test_mujoco.py``);
+  quarter of its step on Panda; the mass matrices agree to 1e-12 (``tests/plants/test_mujoco.py``);
 - joint limits are not constraints (``limited = false``), as in the Pinocchio plant, unless
   ``joint_limits = "stop"``: then every joint with a finite range is ``limited`` and MuJoCo's own
   limit constraint holds it (:mod:`elbowsat.plants.end_stop`);

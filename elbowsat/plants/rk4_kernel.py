@@ -6,7 +6,7 @@ only elementwise arithmetic on short vectors, which numpy runs as some thirty ca
 a microsecond each. These functions do the same operations, element by element and in the same
 order (no fused multiply-add, no reordering: numba compiles without fast-math), so the result is
 the same to the last bit as the numpy path (:meth:`PinocchioPlant._rk4_vector`, :meth:`Plant.step
-<elbowsat.plants.base.Plant.step>`); ``tests/test_plant_kernel.py`` checks it.
+<elbowsat.plants.base.Plant.step>`); ``tests/plants/test_plant_kernel.py`` checks it.
 
 ``rows`` is the RK4 work array of shape (4, 3 nv): row i holds (q_i, v_i, a_i), so that the stage
 state x_i = (q_i, v_i) and its derivative k_i = (v_i, a_i) are both contiguous windows of it.

@@ -7,7 +7,7 @@ Usage (from the repository root, on the commit whose runs are the reference)::
 The file in the repository was recorded with the code of commit b959246 (main before issue 14's
 simulator changes), with the compiled (numba) controller kernel; its ``environment`` entry names the
 versions and the CPU (see ``test_simulator_reference.environment``). To record on an older commit,
-copy this script, ``tests/test_simulator_reference.py`` and ``tests/conftest.py`` into its checkout.
+copy this script, ``tests/sim/test_simulator_reference.py`` and ``tests/conftest.py`` into its checkout.
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the conftest the test module imports
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))  # tests/sim/: the test module
 from test_simulator_reference import CASES, COUNTS, FIXTURE, environment, run_case
 
 

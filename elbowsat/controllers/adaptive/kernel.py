@@ -17,7 +17,7 @@ torques and states, u, v, δ, η, θ̂, Φ and ζ̂, agree within :data:`AGREEME
 scale (1 + the largest magnitude of the quantity at that sample), the relative tolerance to which
 the loop solve defines Φ; so do both with the torques recorded before the kernel existed.
 Measured, numpy 2.3 and 2.4 with Pinocchio 3.9 and 4.1: at most 6e-13 on the recorded binding runs
-and 2e-12 on random states up to 1e6 (``tests/test_sample_kernel.py`` checks 1e-10).
+and 2e-12 on random states up to 1e6 (``tests/controllers/test_sample_kernel.py`` checks 1e-10).
 
 Every compiled function of the kernel is in this file because numba's disk cache (``cache=True``)
 sees changes of this file only. A fresh install compiles them once (about 20 s); later processes

@@ -88,7 +88,7 @@ def back_at_rest(delta_is_zero: bool, eta_norm: float, eta_dot_norm: float) -> b
     Then η, η̇ and η̈ are set to 0, Φ of (24) is 0 from the next sample on, and :func:`solve_loop`
     skips (16) until the bounds bind again. The torque changes by at most about
     ζ̂ b ‖Ψ0⁻¹‖ ‖B‖ ε, and θ̂ by Γ Yᵀ ε / λ over the decay of rate λ of (16): below 1e-12 of u on
-    the shipped scenarios (``tests/test_sample_kernel.py``).
+    the shipped scenarios (``tests/controllers/test_sample_kernel.py``).
 
     Args:
         delta_is_zero: Whether δ of (17) is 0 at this sample.

@@ -105,5 +105,5 @@ def test_the_cli_refuses_a_bad_file_with_exit_2(tmp_path, capsys):
 @pytest.mark.parametrize("name", ["waypoints.toml", "planned_move.toml"])
 def test_the_examples_settle(name, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    example = Path(__file__).resolve().parent.parent / "examples" / name
+    example = Path(__file__).resolve().parents[2] / "examples" / name
     assert elbowsat.load_scenario(example).run().metrics()["status"] == "settled"

@@ -113,7 +113,7 @@ def test_every_controller_and_reference_clips_to_the_bound_it_is_given(elbow):
     built = [
         cls(elbow, torque_limit=record)
         for cls in elbowsat.CONTROLLERS.values()
-        if not (cls.is_reference or cls.needs_future)  # the MPC needs the future of q_d (tests/test_mpc.py)
+        if not (cls.is_reference or cls.needs_future)  # the MPC needs the future of q_d (tests/controllers/test_mpc.py)
     ]
     built.append(elbowsat.CONTROLLERS["oracle"].for_plant(plant))
     for controller in built:

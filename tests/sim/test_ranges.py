@@ -13,7 +13,7 @@ import elbowsat
 from elbowsat.cli import main
 from elbowsat.sim.ranges import outside_range, range_warning
 
-BASE = Path(__file__).resolve().parent.parent / "robots" / "planar_elbow.urdf"
+BASE = Path(__file__).resolve().parents[2] / "robots" / "planar_elbow.urdf"
 TIGHT = BASE.read_text(encoding="utf-8").replace(
     '<limit effort="4.0" lower="-3.14159265359" upper="3.14159265359"', '<limit effort="4.0" lower="-1.0" upper="1.0"'
 )

@@ -341,7 +341,7 @@ def test_a_folder_of_another_sweep_is_refused_unless_overwrite(
 
 
 def test_the_example_sweep_file_is_the_documented_study() -> None:
-    spec = load_sweep(Path(__file__).resolve().parent.parent / "examples" / "sweep.toml")
+    spec = load_sweep(Path(__file__).resolve().parents[2] / "examples" / "sweep.toml")
     assert len(spec) == 9 * 20 * 3 * 4 == 2160 and spec.timeout == 300
     first = next(spec.jobs())
     assert first.scenario["plant"]["torque_limit"] == [13.0, 4.0]  # from planar_elbow_binding

@@ -30,7 +30,7 @@ import elbowsat
 from elbowsat.compare import ComparisonResult
 from elbowsat.viz.scene import FPS
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 # --- the API -----------------------------------------------------------------------------------

@@ -1,7 +1,7 @@
 """``elbowsat benchmark`` end to end: a tiny spec on 2 real workers with real optuna, interrupted and resumed.
 
 The tiny spec uses the oracle as its reference, so that it needs no Crocoddyl; the optimum's cache
-and its fallback are tested in tests/test_benchmark_scoring.py.
+and its fallback are tested in tests/benchmark/test_benchmark_scoring.py.
 """
 
 from __future__ import annotations

@@ -34,7 +34,7 @@ pytest.importorskip("numba")
 from elbowsat.controllers.adaptive.compiled import pack  # imports numba
 from elbowsat.controllers.adaptive.kernel import AGREEMENT, unpack
 
-FIXTURE = Path(__file__).parent / "data" / "kernel_reference.npz"
+FIXTURE = Path(__file__).parents[1] / "data" / "kernel_reference.npz"
 KEYS = ("q", "v", "q_d", "v_d", "a_d")
 # AGREEMENT (1e-10): the two kernels, and each with the recording (made by another NumPy and
 # Pinocchio build, whose roundings θ̂ and η integrate over the replay), agree within this fraction of

@@ -233,7 +233,7 @@ def test_singular_inertia_names_the_massless_joint_only(tmp_path):
     """Only the last link massless: the refusal names that joint ('elbow'), not the first one (issue 22)."""
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parent.parent / "examples" / "three_link.urdf").read_text(encoding="utf-8")
+    text = (Path(__file__).resolve().parents[2] / "examples" / "three_link.urdf").read_text(encoding="utf-8")
     text = text.replace('<mass value="1.0"/>', '<mass value="0.0"/>').replace(
         'ixx="0.0078" ixy="0" ixz="0" iyy="0.0078" iyz="0" izz="0.0005"',
         'ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"',

@@ -12,7 +12,7 @@ from elbowsat.exceptions import InvalidGainError
 from elbowsat.plants import PinocchioPlant
 from elbowsat.plants.end_stop import STOP_FREQUENCY, EndStops, check_end_stops
 
-BASE = Path(__file__).resolve().parent.parent / "robots" / "planar_elbow.urdf"
+BASE = Path(__file__).resolve().parents[2] / "robots" / "planar_elbow.urdf"
 #: The elbow with the forearm's range narrowed to [−1, 1] rad (the shoulder keeps [−π, π]).
 TIGHT = BASE.read_text(encoding="utf-8").replace(
     '<limit effort="4.0" lower="-3.14159265359" upper="3.14159265359"', '<limit effort="4.0" lower="-1.0" upper="1.0"'

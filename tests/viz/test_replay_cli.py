@@ -29,7 +29,7 @@ import elbowsat
 from elbowsat.cli import main
 from elbowsat.viz.replay import LiveReplay
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _get(url: str) -> int:

@@ -41,8 +41,8 @@ import elbowsat
 from elbowsat.plants.sensor import Sensor
 from elbowsat.sim import Scenario, load_scenario
 
-FIXTURE = Path(__file__).parent / "data" / "simulator_reference.npz"
-EXAMPLES = Path(__file__).parent.parent / "examples"
+FIXTURE = Path(__file__).parents[1] / "data" / "simulator_reference.npz"
+EXAMPLES = Path(__file__).parents[2] / "examples"
 #: Counts of the run's metadata compared exactly.
 COUNTS = ("simulated_steps", "limit_violations", "saturated_samples", "saturated_any_samples", "diverged", "log_every")
 #: The recorded runs (see run_case).

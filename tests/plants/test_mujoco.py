@@ -184,7 +184,7 @@ def test_a_mujoco_run_has_the_same_folder_figures_and_replay(tmp_path: Path, mon
 
 def test_the_shipped_realistic_example_runs_on_both_engines():
     """examples/realistic_panda*.toml: the same scenario but for the engine; `proposed` does not diverge."""
-    root = Path(__file__).resolve().parents[1] / "examples"
+    root = Path(__file__).resolve().parents[2] / "examples"
     scenarios = {e: load_scenario(root / f"realistic_panda{e}.toml") for e in ("", "_mujoco")}
     a, b = scenarios[""].to_dict(), scenarios["_mujoco"].to_dict()
     assert a["plant"].pop("engine") == "pinocchio" and b["plant"].pop("engine") == "mujoco"

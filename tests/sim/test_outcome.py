@@ -16,7 +16,7 @@ from conftest import AnalyticElbow
 import elbowsat
 from elbowsat.cli import main
 
-BASE = Path(__file__).resolve().parent.parent / "robots" / "planar_elbow.urdf"
+BASE = Path(__file__).resolve().parents[2] / "robots" / "planar_elbow.urdf"
 
 
 def _write(path: Path, text: str) -> Path:

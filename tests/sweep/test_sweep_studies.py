@@ -148,7 +148,7 @@ def test_the_cli_reads_cases_and_analysis_from_the_file(tmp_path: Path, capsys: 
 
 def test_the_docs_studies_are_valid_sweeps_of_their_documented_sizes(monkeypatch: pytest.MonkeyPatch) -> None:
     """docs/make_saturation_study.py runs 540 jobs in 10 sweeps, docs/make_realism.py 252 in 6 (docs/sweep.md)."""
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parent.parent / "docs"))
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "docs"))
     from studies import realism
     from studies.saturation.parts import parts
 

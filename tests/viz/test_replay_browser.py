@@ -34,7 +34,7 @@ from replay_helpers import _commands, _payload
 
 import elbowsat
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 FIGURES = ROOT / "docs" / "figures" / "replay"
 #: Chromium without a GPU: WebGL through SwiftShader, no network, no first-run chores.
 CHROMIUM_FLAGS = (

@@ -232,7 +232,7 @@ def _mimic_arm(tmp_path):
     """The elbow with a third link whose joint ``finger`` mimics ``elbow`` (as a gripper's second finger does)."""
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parent.parent / "robots" / "planar_elbow.urdf").read_text(encoding="utf-8")
+    text = (Path(__file__).resolve().parents[2] / "robots" / "planar_elbow.urdf").read_text(encoding="utf-8")
     finger = """
   <joint name="finger" type="revolute">
     <parent link="link2"/><child link="finger_link"/><origin xyz="0.1 0 0"/><axis xyz="0 -1 0"/>
