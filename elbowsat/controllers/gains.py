@@ -138,7 +138,7 @@ class AdaptiveSaturatedGains:
 
         Λ = I, K = diag(15, 3), Γ = 0.2 I, Ψ0 = I, k1..k5 = 1, 0.03, 5, 2, 0.1, b = 2, θ̂(0) = 0.5 θ.
         They are the elbow's own (K has two entries). The shipped ``planar_elbow`` scenario spells
-        the same values out in its ``[controller]`` table (``tests/test_gains.py`` holds the two equal).
+        the same values out in its ``[controller]`` table (``tests/controllers/test_gains.py`` holds the two equal).
         """
         return cls(**{**PAPER_GAINS, **overrides})
 
