@@ -153,15 +153,16 @@ def test_a_signal_after_the_last_sample_still_draws_the_figures(tmp_path, monkey
 
 def test_a_signal_after_the_last_run_of_a_comparison_still_draws_its_figures(tmp_path, monkeypatch):
     """The same for compare: SIGINT while comparison.json is written, after every run ended."""
-    from elbowsat import cli, compare
+    from elbowsat import cli
+    from elbowsat.compare import comparison
 
-    write = compare.write_json
+    write = comparison.write_json
 
     def signal_then_write(path, content):
         os.kill(os.getpid(), signal.SIGINT)
         return write(path, content)
 
-    monkeypatch.setattr(compare, "write_json", signal_then_write)
+    monkeypatch.setattr(comparison, "write_json", signal_then_write)
     scenario = tmp_path / "short.toml"
     scenario.write_text("duration = 0.05\n", encoding="utf-8")
     out = tmp_path / "C"
