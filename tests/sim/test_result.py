@@ -425,7 +425,7 @@ def test_an_interrupted_run_gets_its_signal_last(short_result):
 
 
 def test_every_field_of_run_info_is_checked_when_read():
-    from elbowsat.sim.result import _KINDS
+    from elbowsat.sim.run_info import _KINDS
 
     assert set(_KINDS) == {f.name for f in dataclasses.fields(RunInfo)} - {"extra"}
     for item in dataclasses.fields(RunInfo):
