@@ -19,9 +19,12 @@ finished with the parameters it was given. The objective is
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
-from collections.abc import Callable, Mapping
+import signal
+import threading
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -61,6 +64,40 @@ class Searched:
 def _seed(seed: int, robot: str, controller: str, number: int) -> int:
     text = f"{seed}/{robot}/{controller}/{number}"
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little")
+
+
+#: The signals a journal write holds back until it is done.
+HELD_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
+
+
+@contextlib.contextmanager
+def journal_write() -> Iterator[None]:
+    """SIGINT and SIGTERM wait until the optuna journal call inside is done, then arrive as usual.
+
+    optuna's file lock (``JournalFileSymlinkLock.release``, optuna 5.1) renames the lock file and
+    then unlinks the new name; a ``KeyboardInterrupt`` raised between the two steps makes its
+    clean-up unlink a file that was never renamed, which turns the interrupt into a
+    ``FileNotFoundError`` and leaves the lock behind. Inside this block the two signals are only
+    noted; on leaving it the previous handlers are back and the first signal noted is raised again
+    (``signal.raise_signal``), so an interrupted benchmark still ends with exit 130 and resumes.
+    Outside the main thread, where Python runs no handler, it does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    noted: list[int] = []
+
+    def note(signum: int, frame: Any) -> None:
+        noted.append(signum)
+
+    previous = {signum: signal.signal(signum, note) for signum in HELD_SIGNALS}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        if noted:
+            signal.raise_signal(noted[0])
 
 
 def _study(path: Path, name: str) -> Any:
@@ -136,16 +173,18 @@ def tune(
     from elbowsat.benchmark.tasks import robot_key
 
     key = robot_key(robot)
-    studies = {
-        s.controller: _study(out / "studies" / key / f"{s.controller}.journal", f"{key}/{s.controller}")
-        for s in searched
-    }
+    with journal_write():
+        studies = {
+            s.controller: _study(out / "studies" / key / f"{s.controller}.journal", f"{key}/{s.controller}")
+            for s in searched
+        }
     tasks = list(train.cases)
     for number in range(budget):
         params: dict[str, dict[str, float]] = {}
         pending: list[str] = []
         for s in searched:
-            params[s.controller], needed = _params(studies[s.controller], number, s, seed, robot)
+            with journal_write():
+                params[s.controller], needed = _params(studies[s.controller], number, s, seed, robot)
             if needed:
                 pending.append(s.controller)
         gains = {s.controller: s.gains(params[s.controller]) for s in searched}
@@ -155,16 +194,19 @@ def tune(
         if pending:
             rows = load_table(folder)
             for name in pending:
-                studies[name].tell(number, objective(rows, name, tasks))
+                value = objective(rows, name, tasks)
+                with journal_write():
+                    studies[name].tell(number, value)
     best: dict[str, Any] = {}
     for s in searched:
         study = studies[s.controller]
-        trial = study.best_trial
+        with journal_write():
+            trial, trials = study.best_trial, study.get_trials(deepcopy=False)
         best[s.controller] = {
             "number": trial.number,
             "value": trial.value,
             "params": dict(trial.params),
             "gains": s.gains(trial.params),
-            "values": [t.value for t in study.get_trials(deepcopy=False)][:budget],
+            "values": [t.value for t in trials][:budget],
         }
     return best

@@ -8,6 +8,9 @@ with a known minimum in the searched gains.
 from __future__ import annotations
 
 import math
+import os
+import signal
+import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
@@ -16,7 +19,7 @@ import numpy as np
 import pytest
 
 from elbowsat.benchmark.stats import compare_paired, geometric_mean_ci, quantiles
-from elbowsat.benchmark.tuning import Searched, tune
+from elbowsat.benchmark.tuning import Searched, journal_write, tune
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.sweep import Backend, Job, JobOutcome, load_sweep
 
@@ -118,3 +121,29 @@ def test_paired_comparison_counts_wins_and_tests_the_paired_logs() -> None:
     assert same.win_rate == 0.5 and same.p_value is None
     noise = compare_paired(b * np.exp(rng.normal(0.0, 0.1, 40)), b)
     assert noise.p_value is not None and noise.p_value > 0.01
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["sigint", "sigterm"])
+def test_a_signal_during_a_journal_write_arrives_right_after_it(signum: int) -> None:
+    """A real signal sent to this process inside ``journal_write`` is held until the block is done, then raised.
+
+    Inside optuna's file lock an interrupt would turn into a FileNotFoundError and leave the lock
+    (tuning.journal_write's docstring); held, it arrives after the write, as the command expects.
+    """
+    arrived: list[str] = []
+
+    def handler(number: int, frame: Any) -> None:
+        arrived.append("signal")
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signum, handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with journal_write():
+                os.kill(os.getpid(), signum)
+                time.sleep(0.05)  # delivered to Python now, but only noted
+                arrived.append("write done")
+        assert arrived == ["write done", "signal"]
+        assert signal.getsignal(signum) is handler  # the handler is back
+    finally:
+        signal.signal(signum, previous)
