@@ -96,6 +96,10 @@ REMOVED = (
     "elbowsat.controllers.literal",
     "elbowsat.controllers.sample_kernel",
     "elbowsat.controllers.sliding",
+    "elbowsat.controllers.kernels",
+    "elbowsat.controllers.adaptive.saturation",
+    "elbowsat.viz.meshes",
+    "elbowsat.benchmark.gains_file",
 )
 
 
