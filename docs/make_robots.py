@@ -130,7 +130,7 @@ def _page(rows: list[dict[str, Any]], seconds: float) -> str:
         "6 s in all), dt = 1 ms, Ψ = I, the default disturbance",
         "([theory.md](theory.md#the-plant)); planar_elbow, ur5 and panda run their shipped scenarios",
         "(Section 4, and the 2-kg payload moves). Multi-legged robots load as fixed trees. `load_robot` locks",
-        "a URDF's mimic joints by default; the zoo asks it to refuse them (`mimic=\"refuse\"`), so that the",
+        'a URDF\'s mimic joints by default; the zoo asks it to refuse them (`mimic="refuse"`), so that the',
         "label can say how many it locked, then locks them, as the message says, and runs it.",
         "",
         f"**{len(ran)} arms ran: {settled} settled, {flagged} not settled with a pre-run warning that names the"
