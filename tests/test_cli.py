@@ -185,6 +185,7 @@ def test_written_files_respect_the_umask(default_run):
     assert modes == {name: oct(wanted) for name in modes}
 
 
+@pytest.mark.slow
 def test_simulate_without_arguments_in_process(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert main(["simulate"]) == 0
@@ -196,6 +197,7 @@ def test_simulate_without_arguments_in_process(tmp_path, monkeypatch, capsys):
     assert f"wrote {Path('runs') / folder.name}" in out
 
 
+@pytest.mark.slow
 def test_continuous_joint_urdf_runs_quietly(tmp_path):
     """Any fixed-base URDF (nq ≠ nv here) runs with the scenario's bounds and prints no warning."""
     urdf = _write(tmp_path / "continuous_elbow.urdf", CONTINUOUS_ELBOW_URDF)
@@ -343,6 +345,7 @@ def test_bad_simulate_input_is_one_line_and_exit_2(case, tmp_path, monkeypatch, 
     assert not (tmp_path / "runs").exists(), "a rejected run must not create a run folder"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["unknown robot", "floating joint", "invalid TOML"])
 def test_bad_simulate_input_as_a_process(case, tmp_path):
     args, fragments = _bad_simulate(case, tmp_path)
@@ -404,6 +407,7 @@ def comparison(tmp_path_factory):
     return proc, cwd / "cmp"
 
 
+@pytest.mark.slow
 def test_compare_exits_0_and_says_where(comparison):
     proc, _ = comparison
     assert proc.returncode == 0, proc.stderr
@@ -422,6 +426,7 @@ def test_compare_table_shows_each_runs_status(comparison):
         assert " ok " not in line
 
 
+@pytest.mark.slow
 def test_compare_says_each_warning_once_on_one_line(tmp_path):
     """A warning every worker raises (an infeasible path) is one line, naming the controllers, no source line."""
     _write(tmp_path / "tight.toml", "duration = 0.3\n[trajectory]\ntd = 0.3\n")

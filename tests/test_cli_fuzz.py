@@ -247,6 +247,7 @@ def test_the_worst_inputs(name, tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_the_worst_inputs_as_real_processes(tmp_path):
     """Started by the test as ``python -m elbowsat simulate FILE``: one line on stderr, exit 2."""
     for name in ("binary", "nested_arrays"):

@@ -18,6 +18,7 @@ def test_examples_are_found() -> None:
     assert {"section4", "payload", "custom_urdf", "paper_regressor"} <= names
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script", EXAMPLES, ids=lambda path: path.stem)
 def test_example_runs(script: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"

@@ -106,6 +106,7 @@ def test_the_simulator_lets_an_abort_through(elbow):
 STIFF = "duration = 0.5\n[plant]\ncoulomb_friction = 1.0\ncoulomb_width = 1e-6\n"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_stops_a_run_inside_its_long_periods(tmp_path, signum, status):
     """Each period takes a fraction of a second; the signal is seen inside one, not at its end."""
@@ -155,6 +156,7 @@ PEERS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("peer", sorted(PEERS))
 def test_a_port_that_is_not_a_dask_scheduler_is_one_line_exit_2(peer, tmp_path):
     """A plain HTTP server on the port: Client() alone waited past 60 s, then printed a folder and a traceback."""

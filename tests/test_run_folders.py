@@ -134,6 +134,7 @@ def test_an_empty_existing_folder_is_used(tmp_path, scenario_file):
     assert {p.name for p in out.iterdir()} == DATA_FILES
 
 
+@pytest.mark.slow
 def test_compare_into_a_full_folder_is_refused_and_overwrite_replaces_it(tmp_path, scenario_file, capsys):
     out = tmp_path / "C"
     (out / "pd-gravity").mkdir(parents=True)  # an earlier comparison's files
@@ -183,6 +184,7 @@ def test_run_folder_commit_is_decided_by_the_rename(tmp_path):
     assert _leftovers(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_two_writers_on_one_folder_as_real_processes(tmp_path):
     """Two ``elbowsat simulate`` processes, started together by the test, on the same ``--out``.
 
@@ -229,6 +231,7 @@ def _child_obeys_modes(tmp_path: Path) -> bool:
     return code.returncode != 0
 
 
+@pytest.mark.slow
 def test_read_only_folders_are_found_before_the_run(tmp_path):
     """A child that obeys file modes (root without CAP_DAC_OVERRIDE) meets a read-only ``--out`` and parent."""
     if not _child_obeys_modes(tmp_path):
@@ -255,6 +258,7 @@ def _small_files() -> None:  # pragma: no cover - runs in the child
     resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
 
 
+@pytest.mark.slow
 def test_a_write_error_names_the_file_and_leaves_nothing(tmp_path):
     """A child whose files may not exceed 20 kB: run.npz cannot be written (as on a full disk)."""
     scenario = tmp_path / "s.toml"

@@ -57,6 +57,7 @@ def _start_and_signal(args: list[str], cwd: Path, out: Path, signum: int, settle
     return proc.returncode, err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_simulate_saves_the_samples_done_so_far(tmp_path, signum, status):
     scenario = tmp_path / "long.toml"
@@ -86,6 +87,7 @@ def test_simulate_saves_the_samples_done_so_far(tmp_path, signum, status):
     assert scenario_json == run.info.scenario and scenario_json["duration"] == 120.0
 
 
+@pytest.mark.slow
 def test_compare_saves_every_controller_so_far(tmp_path):
     scenario = tmp_path / "long.toml"
     scenario.write_text(LONG, encoding="utf-8")
@@ -151,6 +153,7 @@ def test_a_signal_after_the_last_sample_still_draws_the_figures(tmp_path, monkey
     assert json.loads((out / "metrics.json").read_text())["status"] != "interrupted"
 
 
+@pytest.mark.slow
 def test_a_signal_after_the_last_run_of_a_comparison_still_draws_its_figures(tmp_path, monkeypatch):
     """The same for compare: SIGINT while comparison.json is written, after every run ended."""
     from elbowsat import cli

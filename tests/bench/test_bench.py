@@ -90,6 +90,7 @@ def test_scaling_records() -> None:
     assert "overhead µs" in format_scaling(result)
 
 
+@pytest.mark.slow
 def test_cli_bench_json(tmp_path) -> None:
     """``elbowsat bench`` as a process: the JSON it writes holds one record per scenario."""
     out = tmp_path / "bench.json"

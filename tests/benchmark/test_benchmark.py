@@ -75,6 +75,7 @@ def tiny(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     return {"spec": spec, "out": out, "done_before": done_before, "result": result}
 
 
+@pytest.mark.slow
 def test_an_interrupted_benchmark_resumes_and_reruns_nothing_done(tiny: dict[str, Any]) -> None:
     result = tiny["result"]
     assert 0 < tiny["done_before"] < TINY_JOBS
@@ -85,6 +86,7 @@ def test_an_interrupted_benchmark_resumes_and_reruns_nothing_done(tiny: dict[str
     assert main(["benchmark", str(tiny["spec"]), "--out", str(tiny["out"]), "--workers", "2", "--no-figures"]) == 0
 
 
+@pytest.mark.slow
 def test_the_runs_warnings_are_not_repeated(tmp_path: Path) -> None:
     """The tiny spec's runs warn (a tuned K over the sampling margin, binding paths); their rows keep the facts."""
     spec = tmp_path / "tiny.toml"

@@ -75,6 +75,7 @@ def test_the_optimum_is_the_reference_unless_it_failed_or_is_worse_than_the_orac
     assert binding["wins"]["proposed"]["oracle"]["n"] == 2
 
 
+@pytest.mark.slow
 @pytest.mark.mpc
 def test_the_optimum_is_solved_once_per_task_and_read_back_on_a_rerun(tmp_path: Path) -> None:
     """A real optimum (Crocoddyl) as the reference; the second run computes nothing, the optimum included."""

@@ -232,6 +232,7 @@ def test_a_failed_solve_keeps_the_last_plan_and_is_counted(elbow, monkeypatch, t
     assert stats["solves"] == 20 and stats["failed_solves"] == 10
 
 
+@pytest.mark.slow
 @pytest.mark.mpc
 def test_the_optimum_beats_proposed_on_a_short_binding_move():
     """The offline optimum (5 ms knots, RK4, the motion and 0.5 s after it) has an RMS ≤ proposed's."""

@@ -83,6 +83,7 @@ def test_proposed_stays_finite_bounded_and_settles_on_the_arms(name):
     assert m["final_tracking_error"] <= 0.05
 
 
+@pytest.mark.slow
 def test_a_slow_move_with_weak_actuators_needs_a_faster_lambda():
     """t_d = 0.7 s, ψ = 0.8: with Λ = I every law that drives r to 0 recovers at ~1 s⁻¹ and
     ``proposed`` only ties ``sadegh-horowitz``; with Λ = 5 I for all three it is well ahead."""
@@ -129,6 +130,7 @@ def arm_runs():
     return {job: m for job, m in zip(jobs, metrics, strict=True)}
 
 
+@pytest.mark.slow
 def test_proposed_beats_the_adaptive_baselines_on_the_arms(arm_runs):
     ratios = []
     for point in ARM_GRID:

@@ -162,6 +162,7 @@ def test_missing_mujoco_says_what_to_install(monkeypatch):
         Scenario.from_dict({"plant": {"engine": "mujoco"}}).build()
 
 
+@pytest.mark.slow
 def test_a_mujoco_run_has_the_same_folder_figures_and_replay(tmp_path: Path, monkeypatch, capsys):
     """``elbowsat simulate`` on MuJoCo with friction, sensing and delay 1; then figures and a replay page."""
     from elbowsat.cli import main

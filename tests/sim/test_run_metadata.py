@@ -105,6 +105,7 @@ BAD_COMPARISONS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(BAD_COMPARISONS))
 def test_a_malformed_comparison_is_one_line(name, comparison_dir, tmp_path, capsys):
     edit, expected = BAD_COMPARISONS[name]

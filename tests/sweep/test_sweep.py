@@ -123,6 +123,7 @@ def two_workers(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_rows_are_the_runs_themselves_and_do_not_depend_on_the_worker_count(two_workers: Path, tmp_path: Path) -> None:
     one = run_sweep(SWEEP, tmp_path / "one", workers=1, figures=False)
     rows1, rows2 = load_table(one.directory), load_table(two_workers)
@@ -165,6 +166,7 @@ def test_summary_ratios_match_the_table(two_workers: Path) -> None:
         assert (two_workers / figure).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_failing_jobs_become_rows_and_do_not_stop_the_sweep(tmp_path: Path) -> None:
     sweep = {
         "base": {"duration": 0.1},
@@ -288,6 +290,7 @@ def test_bad_input_is_one_line_exit_2_and_no_folder(
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_folder_computed_by_other_versions_is_not_resumed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """sweep.json records the versions; a resume under another Pinocchio would mix two versions' rows."""
     sweep = tmp_path / "a.toml"
@@ -318,6 +321,7 @@ def test_unknown_dotted_key_lists_the_valid_ones() -> None:
     assert all(key in str(info.value) for key in ("plant.payload", "trajectory.td", "controller.K", "duration"))
 
 
+@pytest.mark.slow
 def test_a_folder_of_another_sweep_is_refused_unless_overwrite(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -348,6 +352,7 @@ def test_the_example_sweep_file_is_the_documented_study() -> None:
     assert 0.5 <= first.swept["trajectory.qf"][0] <= 2.0 and 0.0 <= first.swept["plant.payload"] <= 2.0
 
 
+@pytest.mark.slow
 def test_a_jobs_warnings_come_back_once_and_the_sweep_names_the_job(tmp_path: Path) -> None:
     """The worker hands its warnings back; the parent says each once, one line, naming job and controller."""
     base = {"duration": 0.2, "trajectory": {"td": 0.3}}  # a path the bounds cannot follow: one warning

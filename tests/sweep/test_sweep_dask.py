@@ -56,6 +56,7 @@ def dask_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         cluster.close()
 
 
+@pytest.mark.slow
 def test_a_local_cluster_of_two_workers_gives_the_pool_s_table(pool_rows: list[dict[str, Any]], tmp_path: Path) -> None:
     result = run_sweep(SWEEP, tmp_path / "local", workers=2, scheduler="local", figures=False)
     assert result.summary["backend"] == "dask LocalCluster, 2 workers"
@@ -63,6 +64,7 @@ def test_a_local_cluster_of_two_workers_gives_the_pool_s_table(pool_rows: list[d
     assert _without_wall(load_table(result.directory)) == pool_rows
 
 
+@pytest.mark.slow
 def test_a_running_scheduler_and_worker_give_the_pool_s_table(
     pool_rows: list[dict[str, Any]], dask_cluster: str, tmp_path: Path
 ) -> None:
@@ -80,6 +82,7 @@ def test_a_running_scheduler_and_worker_give_the_pool_s_table(
     assert _without_wall(load_table(out)) == pool_rows
 
 
+@pytest.mark.slow
 def test_an_unreachable_scheduler_is_one_line_exit_2_and_no_folder(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

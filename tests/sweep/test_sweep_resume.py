@@ -66,6 +66,7 @@ DAMAGES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(DAMAGES))
 def test_a_damaged_table_resumes_to_every_job_once(name, finished, tmp_path, capsys):
     out = _damaged(finished, tmp_path, DAMAGES[name])

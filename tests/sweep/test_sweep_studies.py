@@ -43,6 +43,7 @@ def _by(rows: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
     return {(row.get("case"), row["controller"], row["plant.payload"]): row for row in rows}
 
 
+@pytest.mark.slow
 def test_cases_analysis_and_kept_runs_on_one_shared_pool(tmp_path: Path) -> None:
     """A case is its keys set on the base; the analysis sees the run the row reports; only the chosen runs are kept."""
     spec = load_sweep(SWEEP)
@@ -86,6 +87,7 @@ def test_cases_analysis_and_kept_runs_on_one_shared_pool(tmp_path: Path) -> None
         assert np.abs(series["u"]).max(axis=0).tolist() == analysis[job_id]["u_peak"]
 
 
+@pytest.mark.slow
 def test_an_analysis_line_cut_short_is_dropped_and_a_failing_analysis_is_a_row(tmp_path: Path) -> None:
     sweep = {"base": {"duration": 0.05}, "controllers": ["oracle"], "grid": {"plant.payload": [0.0, 0.5]}}
     out = tmp_path / "out"
@@ -128,6 +130,7 @@ def test_bad_cases_and_analysis_are_one_line(extra: dict[str, Any], message: str
     assert message in str(caught.value) and "\n" not in str(caught.value)
 
 
+@pytest.mark.slow
 def test_the_cli_reads_cases_and_analysis_from_the_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     sweep = tmp_path / "sweep.toml"
     sweep.write_text(

@@ -35,6 +35,7 @@ def test_the_timer_counts_every_sample_and_leaves_the_run_unchanged(controller: 
     assert timer.row() == dict(zip(TIMING_COLUMNS, (timer.per_sample_s, timer.rnea_ratio), strict=True))
 
 
+@pytest.mark.slow
 def test_a_timed_sweep_has_the_timing_columns_and_an_untimed_one_does_not(tmp_path: Path) -> None:
     sweep = {"base": {"duration": 0.05}, "controllers": ["proposed", "oracle"]}
     timed = load_sweep({**sweep, "timing": True})

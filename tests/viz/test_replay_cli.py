@@ -67,6 +67,7 @@ def test_live_replay_answers_on_localhost_and_stops(run_dir):
     live.close()  # twice is fine
 
 
+@pytest.mark.slow
 def test_a_port_in_use_is_skipped(run_dir):
     """meshcat's server tries 7000, 7001, ... for the page: a port in use is skipped, not fatal."""
     with contextlib.ExitStack() as stack:
@@ -108,6 +109,7 @@ def test_cli_warns_about_missing_meshes_in_one_line(tmp_path, capfd):
     assert any("no meshes" in line for line in err)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "kill"])
 def test_cli_live_serves_until_stopped(stop, run_dir):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}

@@ -153,6 +153,7 @@ def test_long_runs_are_decimated_and_the_page_stays_small(tmp_path):
     assert len(report["x"]) <= 2 * 800  # the plots' min-max decimation
 
 
+@pytest.mark.slow
 def test_comparison_has_one_labelled_robot_per_controller_on_one_time_base(comparison_page):
     commands = _commands(comparison_page.read_text(encoding="utf-8"))
     controllers = ("proposed", "slotine-li", "oracle")
@@ -232,6 +233,7 @@ def test_a_urdf_given_by_path_replays_with_its_package_meshes(ur5_by_path, tmp_p
     assert sum("/robot/visuals/" in path for path in drawn) >= 7  # base, shoulder, ..., wrist 3
 
 
+@pytest.mark.slow
 def test_each_distinct_mesh_is_stored_once(ur5_by_path, tmp_path):
     """Three robots with the same meshes make a page barely larger than one robot's."""
     run = elbowsat.load_result(ur5_by_path)
@@ -249,6 +251,7 @@ def test_collision_meshes_make_a_lighter_page(ur5_by_path, tmp_path):
     assert collision < visual
 
 
+@pytest.mark.slow
 def test_a_comparison_draws_collision_meshes_unless_asked(ur5_by_path, tmp_path):
     """mesh="auto" (the default): a run's visual meshes, a comparison's collision meshes (issue 22, item 8)."""
     run = elbowsat.load_result(ur5_by_path)
@@ -264,6 +267,7 @@ def test_a_comparison_draws_collision_meshes_unless_asked(ur5_by_path, tmp_path)
     assert files(visual) != files(pair)
 
 
+@pytest.mark.slow
 def test_panda_pages_meet_their_size_targets(panda_pages):
     """A short Panda run: one run ≤ 8 MB, a comparison of 7 controllers ≤ 20 MB (docs/replay.md has full sizes)."""
     single, many = panda_pages["single"].stat().st_size, panda_pages["comparison"].stat().st_size

@@ -88,6 +88,7 @@ def test_every_listening_socket_of_a_live_replay_is_on_the_loopback(run_dir):
     assert all(is_loopback(ip) for ip, _ in sockets), sockets
 
 
+@pytest.mark.slow
 def test_cli_host_shares_on_purpose_with_a_warning(run_dir):
     """`elbowsat replay RUN --host 0.0.0.0` warns, and then its page server listens on every interface."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
