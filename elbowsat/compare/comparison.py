@@ -29,7 +29,7 @@ from elbowsat._validation import format_choices
 from elbowsat._version import versions
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.exceptions import ElbowsatError, OptionError, RunFileError, ScenarioError
-from elbowsat.sim.result import SimulationResult, check_meta, load_result
+from elbowsat.sim.result import SimulationResult, check_scenario, load_result
 from elbowsat.sim.scenario import Scenario
 
 __all__ = [
@@ -316,7 +316,7 @@ def read_comparison(folder: str | os.PathLike[str]) -> tuple[dict[str, Any], lis
     """``comparison.json`` of ``folder`` as input: its content and the runs that succeeded, in order.
 
     A comparison's runs are its own subfolders: a name such as ``../elsewhere`` is refused, and the
-    scenario is validated with the scenario's schema (:func:`~elbowsat.sim.result.check_meta`).
+    scenario is validated with the scenario's schema (:func:`~elbowsat.sim.result.check_scenario`).
 
     Raises:
         RunFileError: If the file cannot be read, is malformed, or names a run outside ``folder``.
@@ -333,5 +333,5 @@ def read_comparison(folder: str | os.PathLike[str]) -> tuple[dict[str, Any], lis
                 f"{where} names the run {name!r}, which is not a folder inside {folder}: a comparison's runs are"
                 " its own subfolders; rerun `elbowsat compare`"
             )
-    check_meta({"scenario": content.get("scenario")}, str(where))
+    check_scenario(content.get("scenario"), str(where))
     return content, names

@@ -321,8 +321,8 @@ def load_result(path: str | os.PathLike[str]) -> SimulationResult:
     lengths = {array.shape[0] if array.ndim else -1 for array in series.values()}
     if not isinstance(meta, dict) or "t" not in series or len(lengths) != 1 or -1 in lengths:
         raise RunFileError(f"{target} is corrupt: its series are missing or of unequal lengths; rerun the simulation")
-    check_meta(meta, str(target))
-    info = RunInfo.from_dict(meta, str(target))
+    info = RunInfo.from_dict(meta, str(target))  # every key typed, one line for a bad one
+    check_scenario(info.scenario, str(target))
     try:
         return SimulationResult.from_arrays(series, info)
     except (ValueError, TypeError) as exc:  # an array of text, for instance
@@ -331,18 +331,15 @@ def load_result(path: str | os.PathLike[str]) -> SimulationResult:
         ) from exc
 
 
-#: Keys of a run's metadata that readers use, and the types they must have (``str`` or None allowed).
-_META_TEXT = ("robot", "controller", "urdf_path")
+def check_scenario(scenario: Any, where: str) -> None:
+    """Validate the scenario a run or a comparison was read with, by the scenario's own schema.
 
-
-def check_meta(meta: dict[str, Any], where: str) -> None:
-    """Validate a run's metadata as input: its scenario with the scenario's own schema, the names it gives.
-
-    A run folder may come from anywhere (copied, edited by hand): what replay and comparisons read from
-    it is checked here, so that a bad value is one line, not a traceback.
+    A run folder may come from anywhere (copied, edited by hand): the scenario that replay and
+    comparisons read from it is checked here, so that a bad value is one line, not a traceback. The
+    other metadata keys are typed by :meth:`RunInfo.from_dict <elbowsat.sim.run_info.RunInfo.from_dict>`.
 
     Args:
-        meta: The metadata (``run.npz``'s ``meta``, or ``comparison.json``).
+        scenario: The ``scenario`` of a run's metadata or of ``comparison.json`` (None: nothing to check).
         where: The file it was read from, for the message.
 
     Raises:
@@ -351,15 +348,6 @@ def check_meta(meta: dict[str, Any], where: str) -> None:
     from elbowsat.exceptions import ScenarioError
     from elbowsat.sim.scenario import Scenario
 
-    for key in _META_TEXT:
-        if meta.get(key) is not None and not isinstance(meta[key], str):
-            raise RunFileError(
-                f"{where}: metadata key {key!r} must be a string, got {meta[key]!r}; rerun the simulation"
-            )
-    names = meta.get("joint_names")
-    if names is not None and not (isinstance(names, list) and all(isinstance(n, str) for n in names)):
-        raise RunFileError(f"{where}: metadata key 'joint_names' must be a list of strings; rerun the simulation")
-    scenario = meta.get("scenario")
     if scenario is None:
         return
     if not isinstance(scenario, dict):

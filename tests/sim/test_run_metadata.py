@@ -1,7 +1,8 @@
 """A run folder is input: its metadata and a comparison's ``comparison.json`` are validated (issue 21).
 
-``check_meta`` (``elbowsat/sim/result.py``) validates the scenario a run's metadata holds with the
-scenario's own schema, and the names readers use; ``replay`` keeps a comparison's runs inside its
+``RunInfo.from_dict`` (``elbowsat/sim/run_info.py``) types every key of a run's metadata and
+``check_scenario`` (``elbowsat/sim/result.py``) validates the scenario it holds with the scenario's
+own schema; ``replay`` keeps a comparison's runs inside its
 folder. Each malformed folder is one line and exit 2 from ``elbowsat replay``, never a traceback.
 """
 
