@@ -8,10 +8,11 @@ The layers, bottom up (docs/developer-notes.md, "The map"):
 2. ``trajectories``, ``controllers``, ``plants``: peers that do not import one another at run time
    (a reference controller names ``Plant`` in its annotations only, under ``TYPE_CHECKING``);
 3. ``sim``;
-4. ``compare``, ``sweep``, ``bench``;
-5. ``viz``;
-6. ``benchmark``;
-7. ``cli`` and the package's ``__init__``; 8. ``__main__``.
+4. ``sweep``, ``bench``;
+5. ``compare`` (a sweep along the controllers, on the sweep engine);
+6. ``viz``;
+7. ``benchmark``;
+8. ``cli`` and the package's ``__init__``; 9. ``__main__``.
 
 Every import counts, those inside functions included, but for the ones under ``TYPE_CHECKING``.
 The command handlers of ``simulate`` and ``compare`` draw their figures with ``viz``: they are the
@@ -34,14 +35,14 @@ LAYERS = {
     "controllers": 2,
     "plants": 2,
     "sim": 3,
-    "compare": 4,
     "sweep": 4,
     "bench": 4,
-    "viz": 5,
-    "benchmark": 6,
-    "cli": 7,
-    "__main__": 8,
-    "__init__": 7,
+    "compare": 5,
+    "viz": 6,
+    "benchmark": 7,
+    "cli": 8,
+    "__main__": 9,
+    "__init__": 8,
 }
 #: The command handlers that draw figures (lazily, when asked): the CLI's layer, in their rooms.
 EXCEPTIONS = {("sim/commands.py", "viz"), ("compare/command.py", "viz")}
@@ -104,3 +105,14 @@ def test_the_rule_sees_a_climbing_import(tmp_path):
     guarded = tmp_path / "typed.py"
     guarded.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from elbowsat.plants import Plant\n")
     assert _imports(guarded) == set()
+
+
+def test_the_package_has_one_process_pool():
+    """Worker processes are started in one place, the sweep engine's pool; compare and the benchmark run on it."""
+    starters = ("ProcessPoolExecutor(", "multiprocessing.Pool(", "get_context(", "Process(")
+    found = {
+        str(path.relative_to(PACKAGE))
+        for path in MODULES
+        if any(starter in path.read_text(encoding="utf-8") for starter in starters)
+    }
+    assert found == {"sweep/pool.py"}

@@ -216,7 +216,7 @@ def test_a_client_that_never_connected_dies_quietly(monkeypatch):
     import dask.distributed
 
     from elbowsat.exceptions import SchedulerError
-    from elbowsat.sweep import backends
+    from elbowsat.sweep import dask_cluster
 
     class Stuck:
         def __init__(self, *args: object, **kwargs: object) -> None:
@@ -227,11 +227,11 @@ def test_a_client_that_never_connected_dies_quietly(monkeypatch):
             raise TimeoutError("__del__ of a client that never connected")
 
     monkeypatch.setattr(dask.distributed, "Client", Stuck)
-    monkeypatch.setattr(backends, "_probe_scheduler", lambda address, timeout: None)
+    monkeypatch.setattr(dask_cluster, "_probe_scheduler", lambda address, timeout: None)
     ignored: list[object] = []
     monkeypatch.setattr(sys, "unraisablehook", ignored.append)  # what Python would print as "Exception ignored"
     with pytest.raises(SchedulerError, match="cannot reach the Dask scheduler"):
-        backends.DaskBackend("tcp://127.0.0.1:1", timeout=0.1)
+        dask_cluster.DaskBackend("tcp://127.0.0.1:1", timeout=0.1)
     gc.collect()
     assert ignored == []
 

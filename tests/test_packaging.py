@@ -109,6 +109,12 @@ def test_a_moved_module_has_no_shim_at_its_old_path(old):
         __import__(old, fromlist=["_"])
 
 
+def test_the_backends_live_in_their_own_modules_without_a_shim_in_backends():
+    from elbowsat.sweep import backends
+
+    assert not hasattr(backends, "ProcessPoolBackend") and not hasattr(backends, "DaskBackend")
+
+
 def test_the_top_level_exports_the_pinocchio_engine_under_its_own_name():
     from elbowsat.plants import PinocchioPlant
     from elbowsat.viz.replay import replay

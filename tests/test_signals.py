@@ -100,8 +100,9 @@ def test_compare_saves_every_controller_so_far(tmp_path):
     comparison = json.loads((out / "comparison.json").read_text())
     for row in comparison["controllers"]:
         folder = out / row["controller"]
-        assert sorted(p.name for p in folder.iterdir()) == ["metrics.json", "run.npz"]
+        assert sorted(p.name for p in folder.iterdir()) == ["metrics.json", "run.npz", "scenario.json"]
         run = elbowsat.load_result(folder)
+        assert json.loads((folder / "scenario.json").read_text()) == run.info.scenario
         assert row["status"] == run.status == "interrupted"
         assert row["steps"] == run.steps < 120_000
     assert not _staging(tmp_path, "C")

@@ -1,23 +1,19 @@
 """Comparison runs: several controllers on one plant, one noise seed and the same bounds.
 
-Each controller runs in its own worker process on a copy of the scenario in which only the
-controller changes. The scenario's ``[controller]`` table is shared: each controller takes the keys
-it knows (Λ, K, Γ, θ̂(0), the regressor and the nominal model are common to several), so that a
-structure shared with ``proposed`` keeps the same values.
+A comparison is a sweep along one axis, the controllers (:func:`comparison_sweep`), on the sweep
+engine's process pool: each controller runs in a worker process on a copy of the scenario in which
+only the controller changes. The scenario's ``[controller]`` table is shared: each controller
+takes the keys it knows (Λ, K, Γ, θ̂(0), the regressor and the nominal model are common to
+several), so that a structure shared with ``proposed`` keeps the same values.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
-import multiprocessing
 import os
-import queue as queue_module
-import signal
-import traceback
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,8 +25,12 @@ from elbowsat._validation import format_choices
 from elbowsat._version import versions
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.exceptions import ElbowsatError, OptionError, RunFileError, ScenarioError
-from elbowsat.sim.result import SimulationResult, check_scenario, load_result
+from elbowsat.sim.result import METRICS_FILE, SimulationResult, check_scenario, load_result
 from elbowsat.sim.scenario import Scenario
+from elbowsat.sweep.backends import Live
+from elbowsat.sweep.jobs import Job, JobOutcome
+from elbowsat.sweep.pool import ProcessPoolBackend
+from elbowsat.sweep.spec import SweepSpec
 
 __all__ = [
     "COMPARISON_FILE",
@@ -38,6 +38,7 @@ __all__ = [
     "ComparisonResult",
     "add_optimum_ratios",
     "compare",
+    "comparison_sweep",
     "default_controllers",
     "parse_controllers",
     "read_comparison",
@@ -120,69 +121,38 @@ def scenario_label(path: str | os.PathLike[str] | None, robot: str | None = None
     return COMPARISON_DEFAULTS.get(name, f"{Path(name).stem} (generic default)")
 
 
-#: Set in each worker by :func:`_init_worker`: the comparison's stop request.
-_STOP: Any = None
-
-
-def _init_worker(event: Any) -> None:
-    """Worker start: Ctrl-C in a terminal reaches every process; only the parent decides to stop."""
-    global _STOP
-    _STOP = event
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _stop_requested() -> bool:
-    return _STOP is not None and _STOP.is_set()
-
-
 def _shared_options(scenario: Scenario, name: str) -> dict[str, Any]:
     accepted = CONTROLLERS[name].options
     return {key: value for key, value in scenario.data["controller_options"].items() if key in accepted}
 
 
-def _run_one(data: dict[str, Any], name: str, out: str, queue: Any) -> dict[str, Any]:
-    """Worker: run one controller, save its run, return its metrics (or the error)."""
-
-    def progress(step: int, total: int) -> None:
-        if queue is not None:
-            queue.put((name, step, total))
-
-    with warnings.catch_warnings(record=True) as caught:  # returned to the parent, which says each once
-        warnings.simplefilter("always")
-        try:
-            scenario = Scenario.from_dict(data, controller=name)
-            result = scenario.run(progress=progress, stop=_stop_requested)
-            result.save(Path(out) / name)
-            row = result.metrics()
-            row["reference"] = CONTROLLERS[name].is_reference
-        except ElbowsatError as exc:
-            row = {"controller": name, "error": str(exc), "reference": CONTROLLERS[name].is_reference}
-        except Exception as exc:  # a bug in one run must not lose the others
-            detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
-            row = {"controller": name, "error": f"unexpected {detail}", "reference": CONTROLLERS[name].is_reference}
-        finally:
-            if queue is not None:
-                queue.put((name, -1, -1))
-    row[_CAUGHT] = [(record.category, str(record.message)) for record in caught]
+def _row(outcome: JobOutcome, out: Path) -> dict[str, Any]:
+    """A controller's row of ``comparison.json``: its run's ``metrics.json``, or its one-line error."""
+    name = outcome.row["controller"]
+    reference = CONTROLLERS[name].is_reference
+    if outcome.error is not None:
+        reason = outcome.reason or outcome.error
+        return {
+            "controller": name,
+            "error": reason if outcome.row["status"] == "error" else outcome.error,
+            "reference": reference,
+        }
+    row = json.loads((out / name / METRICS_FILE).read_text(encoding="utf-8"))  # the run as saved
+    row["reference"] = reference
     return row
 
 
-#: The key under which a worker hands its warnings (category, message) to the parent.
-_CAUGHT = "_warnings"
-
-
-def _warn_once(rows: list[dict[str, Any]]) -> None:
-    """Say each distinct warning of the workers once, naming the controllers it came from.
+def _warn_once(outcomes: Sequence[JobOutcome], rows: list[dict[str, Any]]) -> None:
+    """Say each distinct warning of the runs once, naming the controllers it came from.
 
     The rows keep their warnings' messages as ``warnings`` (in ``comparison.json``).
     """
     sources: dict[tuple[type[Warning], str], list[str]] = {}
-    for row in rows:
-        caught = row.pop(_CAUGHT, [])
-        messages = list(dict.fromkeys(message for _, message in caught))
+    for outcome, row in zip(outcomes, rows, strict=True):
+        messages = list(dict.fromkeys(message for _, message in outcome.warnings))
         if messages:
             row["warnings"] = messages
-        for category, message in caught:
+        for category, message in outcome.warnings:
             names = sources.setdefault((category, message), [])
             if row["controller"] not in names:
                 names.append(row["controller"])
@@ -223,6 +193,23 @@ def add_optimum_ratios(rows: list[dict[str, Any]]) -> float | None:
     return bound
 
 
+def comparison_sweep(
+    scenario: Scenario, controllers: Sequence[str], gains: Mapping[str, Mapping[str, Any]] | None = None
+) -> SweepSpec:
+    """The comparison as a sweep along one axis, the controllers: one point, the scenario's seed.
+
+    Each controller takes the scenario's ``[controller]`` keys it knows, then its own ``gains``.
+    """
+    return SweepSpec(
+        base=scenario.to_dict(),
+        controllers=tuple(controllers),
+        seeds=(scenario.seed,),
+        grid={},
+        random={},
+        gains={name: dict(values) for name, values in (gains or {}).items()},
+    )
+
+
 def compare(
     scenario: Scenario,
     controllers: Sequence[str] | None = None,
@@ -236,16 +223,20 @@ def compare(
 ) -> ComparisonResult:
     """Run ``controllers`` on ``scenario`` in parallel and write the comparison into ``out``.
 
+    The comparison is a sweep along the controllers (:func:`comparison_sweep`), run on the
+    sweep engine's process pool (:class:`~elbowsat.sweep.pool.ProcessPoolBackend`), live:
+    each run reports its progress and stops, saved, on ``stop``.
+
     Args:
         scenario: The scenario; its ``controller`` key is replaced by each name in turn.
         controllers: Names (default: all of :data:`~elbowsat.controllers.CONTROLLERS` that can run
             here, see :func:`default_controllers`).
-        out: Output folder: ``<controller>/metrics.json``, ``<controller>/run.npz`` and
-            ``comparison.json``.
+        out: Output folder: ``<controller>/`` (``metrics.json``, ``run.npz``, ``scenario.json``)
+            and ``comparison.json``.
         workers: Worker processes, ≥ 1 (default: the number of CPUs, at most one per controller).
         progress: Called as ``progress(controller, step, total)``; ``step = -1`` when it ends.
-        stop: Asked a few times a second; once true, every run ends at its next check and is
-            saved with status ``interrupted``.
+        stop: Asked about ten times a second; once true, every run ends at its next sample and
+            is saved with status ``interrupted``.
         label: The scenario's name, written to ``comparison.json`` as ``scenario_name``.
         gains: Controller → ``[controller]`` keys for that controller only (``--gains FILE``).
 
@@ -260,48 +251,26 @@ def compare(
         raise ScenarioError("no controller to compare")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise OptionError(f"workers must be a positive integer, got {workers!r}")
-    with warnings.catch_warnings():  # each worker says its own warnings, once (_warn_once)
+    with warnings.catch_warnings():  # each run says its own warnings, once (_warn_once)
         warnings.simplefilter("ignore")
         scenario.build()  # fail early, before any worker, on a bad scenario
+    spec = comparison_sweep(scenario, names, gains)
     _warm_up(scenario, names)
     directory = Path(out)
     directory.mkdir(parents=True, exist_ok=True)
     count = max(1, min(workers or os.cpu_count() or 1, len(names)))
-    context = multiprocessing.get_context("spawn")
-    manager = context.Manager() if progress is not None else None
-    queue = manager.Queue() if manager is not None else None
-    event = context.Event()
-    jobs = {}
-    try:
-        with ProcessPoolExecutor(
-            max_workers=count, mp_context=context, initializer=_init_worker, initargs=(event,)
-        ) as pool:
-            for name in names:
-                data = scenario.to_dict()
-                data["controller_options"] = {**_shared_options(scenario, name), **(gains or {}).get(name, {})}
-                jobs[name] = pool.submit(_run_one, data, name, str(directory), queue)
-            pending = set(names)
-            while pending:
-                if stop is not None and stop():
-                    event.set()
-                if queue is not None:
-                    try:
-                        name, step, total = queue.get(timeout=0.2)
-                    except queue_module.Empty:
-                        continue
-                    if step < 0:
-                        pending.discard(name)
-                    if progress is not None:
-                        progress(name, step, total)
-                else:
-                    done, _ = wait([jobs[name] for name in pending], timeout=0.2, return_when=FIRST_COMPLETED)
-                    pending -= {name for name in pending if jobs[name] in done}
-            rows = [jobs[name].result() for name in names]
-        _warn_once(rows)
-        add_optimum_ratios(rows)
-    finally:
-        if manager is not None:
-            manager.shutdown()
+
+    def report(job: Job, step: int, total: int) -> None:
+        if progress is not None:
+            progress(job.controller, step, total)
+
+    jobs = [job._replace(folder=job.controller) for job in spec.jobs()]
+    with ProcessPoolBackend(count) as backend:
+        done = {o.row["controller"]: o for o in backend.run(jobs, str(directory), Live(report, stop))}
+    outcomes = [done[name] for name in names]
+    rows = [_row(outcome, directory) for outcome in outcomes]
+    _warn_once(outcomes, rows)
+    add_optimum_ratios(rows)
     content = {
         "scenario_name": label,
         "scenario": scenario.to_dict(),

@@ -14,16 +14,20 @@ The modules: :mod:`~elbowsat.sweep.loading` (the file, read and checked),
 (the ``[random]`` distributions), :mod:`~elbowsat.sweep.cases` (keys varied together),
 :mod:`~elbowsat.sweep.analysis` (a per-job function of the run), :mod:`~elbowsat.sweep.jobs`
 (one job in a worker),
-:mod:`~elbowsat.sweep.backends` (process pool, Dask), :mod:`~elbowsat.sweep.table`
+:mod:`~elbowsat.sweep.backends` (the backends' base and ``Live``),
+:mod:`~elbowsat.sweep.pool` (the package's one process pool, live or not),
+:mod:`~elbowsat.sweep.dask_cluster` (Dask), :mod:`~elbowsat.sweep.table`
 (``results.csv``), :mod:`~elbowsat.sweep.summary` (``summary.json``), :mod:`~elbowsat.sweep.run`
 (the whole sweep) and :mod:`~elbowsat.sweep.figures` (matplotlib, imported when drawing).
 """
 
 from elbowsat.sweep.analysis import load_analysis
-from elbowsat.sweep.backends import Backend, DaskBackend, ProcessPoolBackend, make_backend
+from elbowsat.sweep.backends import Backend, Live, make_backend
+from elbowsat.sweep.dask_cluster import DaskBackend
 from elbowsat.sweep.draws import DISTRIBUTIONS
 from elbowsat.sweep.jobs import Job, JobOutcome, run_job
 from elbowsat.sweep.loading import load_sweep
+from elbowsat.sweep.pool import ProcessPoolBackend
 from elbowsat.sweep.run import SweepResult, run_sweep
 from elbowsat.sweep.spec import SweepSpec
 from elbowsat.sweep.summary import rms_ratios
@@ -35,6 +39,7 @@ __all__ = [
     "DaskBackend",
     "Job",
     "JobOutcome",
+    "Live",
     "ProcessPoolBackend",
     "SweepResult",
     "SweepSpec",

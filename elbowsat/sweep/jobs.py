@@ -3,6 +3,10 @@
 :func:`run_job` never raises: a job that raises, or runs past its ``timeout``, comes back as a
 row whose ``status`` says so (``error``, ``timeout``), with the message apart. A run that
 diverges is a normal row with the run's own status, ``diverged``.
+
+A job may also run *live* (``elbowsat compare``): it puts its progress on a queue the parent reads,
+and sees the parent's stop request through the flag its worker was given (:func:`attach`): its
+run then ends at its next sample, saved with status ``interrupted``.
 """
 
 from __future__ import annotations
@@ -11,11 +15,11 @@ import time
 import traceback
 import warnings
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 from elbowsat.exceptions import ElbowsatError
 
-__all__ = ["FAILED_STATUSES", "Job", "JobOutcome", "JobTimeoutError", "run_job"]
+__all__ = ["FAILED_STATUSES", "Job", "JobOutcome", "JobTimeoutError", "attach", "run_job"]
 
 #: Statuses of a job that produced no run: it raised, or ran past the sweep's ``timeout``.
 FAILED_STATUSES = ("error", "timeout", "crashed")
@@ -37,6 +41,7 @@ class Job(NamedTuple):
         keep_run: Whether the run is saved when the sweep keeps runs (``keep_runs``).
         timed: Time the controller against ``pinocchio.rnea`` and add the
             :data:`~elbowsat.sweep.timing.TIMING_COLUMNS` to the row.
+        folder: The kept run's folder under the runs' folder (None: the job id).
     """
 
     job_id: str
@@ -49,16 +54,21 @@ class Job(NamedTuple):
     analysis: str | None = None
     keep_run: bool = True
     timed: bool = False
+    folder: str | None = None
 
 
 class JobOutcome(NamedTuple):
     """What a worker returns: the table row, a failed job's message, the analysis' line of JSON."""
 
     row: dict[str, Any]
+    #: A failed job's line for ``errors.jsonl``: ``"<status>: <reason>"``, the reason led by the
+    #: exception's type when it is one of elbowsat's own.
     error: str | None = None
     analysis: str | None = None
     #: The warnings the job raised, as (category, message), each once; the parent says them.
     warnings: tuple[tuple[type[Warning], str], ...] = ()
+    #: A failed job's reason as a user reads it: the exception's own one-line message.
+    reason: str | None = None
 
 
 class JobTimeoutError(ElbowsatError, TimeoutError):
@@ -67,6 +77,33 @@ class JobTimeoutError(ElbowsatError, TimeoutError):
 
 class _AnalysisError(Exception):
     """The sweep's analysis raised on a run (the job's row is then ``error``)."""
+
+
+class _Flag(Protocol):
+    value: int
+
+
+class _Queue(Protocol):
+    def put(self, obj: Any) -> None: ...
+
+
+#: This worker's stop flag (:func:`attach`): a live run stops once its value is not 0.
+_STOP: _Flag | None = None
+
+
+def attach(stop: _Flag | None) -> None:
+    """Give this worker process the pool's stop flag (the pool's initializer calls it).
+
+    The flag is a lock-free ``multiprocessing`` shared value, given when the worker starts: cheap
+    to read before every sample, and a worker terminated while it reads holds no lock that the
+    others would then wait on forever (an ``Event`` would).
+    """
+    global _STOP
+    _STOP = stop
+
+
+def _stop_requested() -> bool:
+    return _STOP is not None and _STOP.value != 0
 
 
 _THREADS_LIMITED = False
@@ -86,24 +123,27 @@ def _head(job: Job) -> dict[str, Any]:
     return {"job_id": job.job_id, "controller": job.controller, "seed": job.seed, **job.swept}
 
 
-def failed_outcome(job: Job, status: str, message: str, wall: float = float("nan")) -> JobOutcome:
-    """The row of a job that produced no run."""
-    return JobOutcome({**_head(job), "status": status, "wall_time_s": wall}, f"{status}: {message}")
+def failed_outcome(
+    job: Job, status: str, message: str, wall: float = float("nan"), kind: str | None = None
+) -> JobOutcome:
+    """The row of a job that produced no run; ``kind`` is the exception's type, named in the error line."""
+    line = f"{status}: {kind}: {message}" if kind else f"{status}: {message}"
+    return JobOutcome({**_head(job), "status": status, "wall_time_s": wall}, line, reason=message)
 
 
-def run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
+def run_job(job: Job, runs_dir: str | None = None, progress: _Queue | None = None) -> JobOutcome:
     """Run one job, with its warnings caught and handed back in :attr:`JobOutcome.warnings`.
 
     See :func:`_run_job` for the arguments and the row.
     """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        outcome = _run_job(job, runs_dir)
+        outcome = _run_job(job, runs_dir, progress)
     found = tuple(dict.fromkeys((record.category, str(record.message)) for record in caught))
     return outcome._replace(warnings=found) if found else outcome
 
 
-def _run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
+def _run_job(job: Job, runs_dir: str | None = None, progress: _Queue | None = None) -> JobOutcome:
     """Run one job and return its row; never raises.
 
     The ``timeout`` is checked after the build and then at every 1 % of the simulated run (the
@@ -112,7 +152,9 @@ def _run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
     Args:
         job: The job.
         runs_dir: When given (and ``job.keep_run``), the run is saved into
-            ``runs_dir/<job_id>/`` (``run.npz``, ``metrics.json``, ``scenario.json``).
+            ``runs_dir/<job.folder or job_id>/`` (``run.npz``, ``metrics.json``, ``scenario.json``).
+        progress: A live job's queue: ``(job_id, step, total)`` goes there every 1 % of the run,
+            and the run stops (saved, ``interrupted``) once the worker's stop flag is set.
 
     Returns:
         The row: ``job_id``, ``controller``, ``seed``, the swept keys, every key of
@@ -127,6 +169,8 @@ def _run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
     def check(step: int = 0, total: int = 0) -> None:
         if job.timeout is not None and time.perf_counter() - tic > job.timeout:
             raise JobTimeoutError(f"ran past the sweep's timeout of {job.timeout:g} s")
+        if progress is not None and total:
+            progress.put((job.job_id, step, total))
 
     try:
         from elbowsat._io import write_json
@@ -140,9 +184,9 @@ def _run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
 
             timer = ControllerTimer(setup.controller, setup.robot.model)
         check()
-        result = scenario.run(progress=check, setup=setup)
+        result = scenario.run(progress=check, setup=setup, stop=None if progress is None else _stop_requested)
         if runs_dir is not None and job.keep_run:
-            folder = Path(runs_dir) / job.job_id
+            folder = Path(runs_dir) / (job.folder or job.job_id)
             result.save(folder)
             write_json(folder / "scenario.json", result.info.scenario)
         metrics = result.metrics()
@@ -160,7 +204,7 @@ def _run_job(job: Job, runs_dir: str | None = None) -> JobOutcome:
     except _AnalysisError as exc:
         return failed_outcome(job, "error", str(exc), time.perf_counter() - tic)
     except ElbowsatError as exc:
-        return failed_outcome(job, "error", f"{type(exc).__name__}: {exc}", time.perf_counter() - tic)
+        return failed_outcome(job, "error", str(exc), time.perf_counter() - tic, kind=type(exc).__name__)
     except Exception as exc:  # a bug in one job must not stop the sweep
         detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return failed_outcome(job, "error", f"unexpected {detail}", time.perf_counter() - tic)

@@ -21,7 +21,8 @@ from elbowsat._io import remove_entries, write_json
 from elbowsat._version import versions
 from elbowsat.exceptions import SweepError
 from elbowsat.sweep.analysis import ANALYSIS_FILE
-from elbowsat.sweep.backends import Backend, DaskBackend, make_backend
+from elbowsat.sweep.backends import Backend, make_backend
+from elbowsat.sweep.dask_cluster import DaskBackend
 from elbowsat.sweep.jobs import Job
 from elbowsat.sweep.loading import load_sweep
 from elbowsat.sweep.spec import SweepSpec

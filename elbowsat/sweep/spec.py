@@ -68,6 +68,17 @@ def _apply(raw: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, An
     return data
 
 
+def _resolved(raw: Mapping[str, Any], controller: str) -> dict[str, Any]:
+    """``raw`` validated over its robot's defaults, with every one of its ``[controller]`` keys.
+
+    The scenario is validated once for a point, as run by ``controller``; the ``[controller]``
+    table stays whole (:meth:`Scenario.from_dict` keeps only the keys of the controller it is
+    given), so that each controller of the sweep then takes the keys it knows.
+    """
+    data = Scenario.from_dict(raw, controller=controller).data
+    return {**data, "controller_options": copy.deepcopy(dict(raw.get("controller_options", {})))}
+
+
 @dataclass(frozen=True)
 class SweepSpec:
     """A validated sweep. Build it with :func:`load_sweep`.
@@ -147,7 +158,7 @@ class SweepSpec:
             if case is not None:
                 swept = {CASE_COLUMN: case, **swept}
             try:
-                data: dict[str, Any] | None = Scenario.from_dict(raw, controller=self.controllers[0]).data
+                data: dict[str, Any] | None = _resolved(raw, self.controllers[0])
                 invalid = None
             except ScenarioError as exc:  # a combination that fails validation fails as jobs
                 data, invalid = None, f"ScenarioError: {exc}"
@@ -168,7 +179,7 @@ class SweepSpec:
         """The sweep as plain values (for ``sweep.json``), the base resolved with its defaults."""
         return {
             "base": self.base,
-            "base_resolved": Scenario.from_dict(self.base, controller=self.controllers[0]).data,
+            "base_resolved": _resolved(self.base, self.controllers[0]),
             "controllers": list(self.controllers),
             "seeds": list(self.seeds),
             "grid": {key: list(values) for key, values in self.grid.items()},

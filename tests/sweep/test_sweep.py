@@ -113,6 +113,20 @@ def test_a_controller_takes_the_controller_keys_it_knows() -> None:
     assert len({j.job_id for j in jobs}) == 4  # a key the oracle ignores still tells its jobs apart
 
 
+def test_a_later_controller_keeps_the_keys_the_first_one_does_not_know() -> None:
+    """The point is validated as run by the first controller, but each takes its keys from the whole table.
+
+    Before this was fixed, ``pd-gravity`` first dropped ``Gamma`` for ``proposed`` too.
+    """
+    base = {"controller": {"K": [30.0, 6.0], "Gamma": 0.5}}
+    spec = load_sweep({"base": base, "controllers": ["pd-gravity", "proposed"]})
+    options = {j.controller: j.scenario["controller_options"] for j in spec.jobs()}
+    assert options == {"pd-gravity": {"K": [30.0, 6.0]}, "proposed": {"K": [30.0, 6.0], "Gamma": 0.5}}
+    reordered = load_sweep({"base": base, "controllers": ["proposed", "pd-gravity"]})
+    assert {j.controller: j.job_id for j in reordered.jobs()} == {j.controller: j.job_id for j in spec.jobs()}
+    assert spec.to_dict()["base_resolved"]["controller_options"] == base["controller"]
+
+
 # --- runs ----------------------------------------------------------------------------------------
 
 
