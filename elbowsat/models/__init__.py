@@ -1,6 +1,7 @@
 """The robot and its model: URDF loading, D, C, G of (1), the regressor Y of (3) and its base parameters.
 
 One concept per module: :mod:`~elbowsat.models.robots` (``load_robot``, the registry),
+:mod:`~elbowsat.models.urdf_check` (the checks of a URDF's text and of the model parsed from it),
 :mod:`~elbowsat.models.dynamics` (D, C, G from Pinocchio), :mod:`~elbowsat.models.regressor`
 (Y(q, q̇, q̇_r, q̈_r) θ), :mod:`~elbowsat.models.base_parameters` (the identifiable combinations),
 :mod:`~elbowsat.models.inertial` (standard parameters, payload, scaled models) and

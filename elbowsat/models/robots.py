@@ -23,14 +23,18 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from elbowsat._validation import format_choices
-from elbowsat.exceptions import ElbowsatWarning, RobotError, UnknownRobotError
+from elbowsat.exceptions import RobotError, UnknownRobotError
 from elbowsat.models.actuators import Actuators
-from elbowsat.models.urdf_check import check_parsed_masses, check_urdf_text
+from elbowsat.models.urdf_check import (
+    check_fixed_base,
+    check_inertias,
+    check_limits,
+    check_parsed_masses,
+    check_urdf_text,
+    lock_mimic_joints,
+)
 
 __all__ = ["ROBOTS", "Robot", "RobotSpec", "example_robot_data_dir", "load_robot", "robots_dir"]
-
-#: Joint types that make a base floating: the paper needs a fixed-base, fully actuated arm.
-_FLOATING_JOINTS = ("JointModelFreeFlyer", "JointModelPlanar")
 
 
 @dataclass(frozen=True)
@@ -257,10 +261,10 @@ def load_robot(
     model = _parse_urdf(urdf_path)
     if tree is not None:
         check_parsed_masses(model, tree, urdf_path)
-    _check_fixed_base(model, urdf_path)
-    locked = _mimic_joints(urdf_path, locked, mimic)
-    _check_inertias(model, urdf_path)
-    _check_limits(model, urdf_path)
+    check_fixed_base(model, urdf_path)
+    locked = lock_mimic_joints(urdf_path, locked, mimic)
+    check_inertias(model, urdf_path)
+    check_limits(model, urdf_path)
     if locked:
         twice = sorted({n for n in locked if locked.count(n) > 1})
         if twice:
@@ -300,91 +304,6 @@ def _parse_urdf(urdf_path: Path) -> pin.Model:
     detail = next((m.strip() for m in messages if m.strip().startswith("Error:")), str(error))
     detail = detail.removeprefix("Error:").strip()
     raise RobotError(f"cannot parse {urdf_path}: {detail}") from error
-
-
-def _check_fixed_base(model: pin.Model, urdf_path: Path) -> None:
-    floating = [str(model.names[i]) for i in range(1, model.njoints) if model.joints[i].shortname() in _FLOATING_JOINTS]
-    if floating:
-        raise RobotError(
-            f"{urdf_path.name} has floating or planar joints {floating}: elbowsat needs a fixed-base,"
-            " fully actuated arm (remove them or fix the base in the URDF)"
-        )
-
-
-#: What ``load_robot(mimic=...)`` does with the mimic joints it finds.
-MIMIC_CHOICES = ("lock", "refuse")
-
-
-def _mimic_joints(urdf_path: Path, locked: tuple[str, ...], mimic: str) -> tuple[str, ...]:
-    """``locked`` with the URDF's unlocked mimic joints added (said in one warning), or a refusal.
-
-    Each joint of the paper's arm has its own actuator; a joint that mimics another has none.
-    """
-    import xml.etree.ElementTree as ET
-
-    if mimic not in MIMIC_CHOICES:
-        raise RobotError(f"mimic must be one of {format_choices(MIMIC_CHOICES)}, got {mimic!r}")
-    try:
-        root = ET.parse(urdf_path).getroot()
-    except ET.ParseError:  # Pinocchio parsed it; leave its own reading in charge
-        return locked
-    found = [
-        str(joint.get("name"))
-        for joint in root.iter("joint")
-        if joint.find("mimic") is not None and joint.get("name") not in locked and joint.get("type") != "fixed"
-    ]
-    if not found:
-        return locked
-    if mimic == "refuse":
-        raise RobotError(
-            f"{urdf_path.name} has mimic joints {found}: elbowsat needs independently actuated joints;"
-            f' lock them (locked_joints = {found}, or mimic_joints = "lock") or remove their <mimic> tags'
-        )
-    warnings.warn(
-        f"{urdf_path.name}: locked its mimic joints {found} at their neutral value (a joint that mimics another"
-        f' has no actuator of its own); mimic_joints = "refuse" refuses such a URDF instead',
-        ElbowsatWarning,
-        stacklevel=3,
-    )
-    return (*locked, *found)
-
-
-def _link_of(model: pin.Model, joint: int) -> str:
-    """Name of the first link that ``joint`` moves (the body Pinocchio attached to it)."""
-    for frame in model.frames:
-        if frame.parentJoint == joint and frame.type == pin.FrameType.BODY:
-            return str(frame.name)
-    return str(model.names[joint])
-
-
-def _check_inertias(model: pin.Model, urdf_path: Path) -> None:
-    """Refuse a negative mass or a rotational inertia that is not positive semi-definite, naming the link."""
-    for j in range(1, model.njoints):
-        inertia = model.inertias[j]
-        mass = float(inertia.mass)
-        if not (np.isfinite(mass) and mass >= 0):
-            raise RobotError(f"{urdf_path.name}: link {_link_of(model, j)!r} has mass {mass:g} kg; a mass must be ≥ 0")
-        rotational = np.asarray(inertia.inertia, dtype=float)
-        eigenvalues = np.linalg.eigvalsh(0.5 * (rotational + rotational.T))
-        tolerance = 1e-9 * float(np.abs(eigenvalues).max()) + 1e-12  # [kg·m²]: rounding of a zero inertia
-        if not np.all(np.isfinite(eigenvalues)) or eigenvalues.min() < -tolerance:
-            raise RobotError(
-                f"{urdf_path.name}: the inertia of link {_link_of(model, j)!r} is not positive semi-definite"
-                f" (eigenvalues {np.round(eigenvalues, 6).tolist()} kg·m²); fix its <inertia> in the URDF"
-            )
-
-
-def _check_limits(model: pin.Model, urdf_path: Path) -> None:
-    """Refuse a joint whose lower position limit is above its upper one, naming it."""
-    lower = np.asarray(model.lowerPositionLimit, dtype=float)
-    upper = np.asarray(model.upperPositionLimit, dtype=float)
-    for j in range(1, model.njoints):
-        iq, nq = model.idx_qs[j], model.nqs[j]
-        if nq == model.nvs[j] and np.any(lower[iq : iq + nq] > upper[iq : iq + nq]):
-            raise RobotError(
-                f"{urdf_path.name}: joint {str(model.names[j])!r} has lower limit {lower[iq]:g} above upper"
-                f" limit {upper[iq]:g}; swap them in its <limit>"
-            )
 
 
 def _actuators(model: pin.Model, override: ArrayLike | None, urdf_path: Path) -> Actuators:

@@ -1,4 +1,4 @@
-"""Checks of a URDF's text before Pinocchio parses it, and of Pinocchio's reading against the text.
+"""Checks of a URDF's text before Pinocchio parses it, and of the model Pinocchio reads from it.
 
 Pinocchio's URDF parser (urdfdom underneath) trusts its input: a kinematic cycle crashes it
 with a segmentation fault, and an element it cannot read (a NaN in an ``<inertial><origin>``) is
@@ -11,21 +11,36 @@ naming the joint or the link,
 - a non-finite number (``nan``, ``inf``, or one too large for a double) in any numeric attribute.
 
 :func:`check_parsed_masses` then compares the masses Pinocchio built with those of the text, per
-moving body (a link plus the links fixed to it), so that no parser fallback passes unnoticed.
+moving body (a link plus the links fixed to it), so that no parser fallback passes unnoticed, and
+:func:`check_fixed_base`, :func:`check_inertias` and :func:`check_limits` refuse a model that is not
+a fixed-base arm with physical inertias and ordered joint limits. :func:`lock_mimic_joints` locks the
+URDF's mimic joints, or refuses them (:data:`MIMIC_CHOICES`).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pinocchio as pin
 
-from elbowsat.exceptions import RobotError
+from elbowsat._validation import format_choices
+from elbowsat.exceptions import ElbowsatWarning, RobotError
 
-__all__ = ["UrdfTree", "check_parsed_masses", "check_urdf_text"]
+__all__ = [
+    "MIMIC_CHOICES",
+    "UrdfTree",
+    "check_fixed_base",
+    "check_inertias",
+    "check_limits",
+    "check_parsed_masses",
+    "check_urdf_text",
+    "lock_mimic_joints",
+]
 
 #: Attributes of URDF elements that hold numbers (one, or several separated by spaces).
 NUMERIC_ATTRIBUTES = frozenset(
@@ -216,4 +231,128 @@ def check_parsed_masses(model: pin.Model, tree: UrdfTree, path: Path) -> None:
             raise RobotError(
                 f"{path.name}: {which} {mass:g} kg in the URDF but {parsed:g} kg as parsed (an <inertial>"
                 " the parser could not read); fix its <inertial> element"
+            )
+
+
+#: Joint types that make a base floating: the paper needs a fixed-base, fully actuated arm.
+_FLOATING_JOINTS = ("JointModelFreeFlyer", "JointModelPlanar")
+
+#: What ``load_robot(mimic=...)`` does with the mimic joints it finds.
+MIMIC_CHOICES = ("lock", "refuse")
+
+
+def check_fixed_base(model: pin.Model, path: Path) -> None:
+    """Refuse a model with a floating or planar joint, naming them.
+
+    Args:
+        model: The model Pinocchio parsed from ``path``.
+        path: The URDF file, for the message.
+
+    Raises:
+        RobotError: If some joint is a free flyer or a planar joint.
+    """
+    floating = [str(model.names[i]) for i in range(1, model.njoints) if model.joints[i].shortname() in _FLOATING_JOINTS]
+    if floating:
+        raise RobotError(
+            f"{path.name} has floating or planar joints {floating}: elbowsat needs a fixed-base,"
+            " fully actuated arm (remove them or fix the base in the URDF)"
+        )
+
+
+def lock_mimic_joints(path: Path, locked: tuple[str, ...], mimic: str) -> tuple[str, ...]:
+    """``locked`` with the URDF's unlocked mimic joints added (said in one warning), or a refusal.
+
+    Each joint of the paper's arm has its own actuator; a joint that mimics another has none.
+
+    Args:
+        path: The URDF file, read for its ``<mimic>`` tags.
+        locked: Names of the joints locked already.
+        mimic: One of :data:`MIMIC_CHOICES`: ``"lock"`` the mimic joints, or ``"refuse"`` the URDF.
+
+    Returns:
+        ``locked`` followed by the mimic joints it lacks (non-fixed joints with a ``<mimic>`` tag).
+
+    Raises:
+        RobotError: If ``mimic`` is not a choice, or is ``"refuse"`` and the URDF has mimic joints.
+    """
+    if mimic not in MIMIC_CHOICES:
+        raise RobotError(f"mimic must be one of {format_choices(MIMIC_CHOICES)}, got {mimic!r}")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError:  # Pinocchio parsed it; leave its own reading in charge
+        return locked
+    found = [
+        str(joint.get("name"))
+        for joint in root.iter("joint")
+        if joint.find("mimic") is not None and joint.get("name") not in locked and joint.get("type") != "fixed"
+    ]
+    if not found:
+        return locked
+    if mimic == "refuse":
+        raise RobotError(
+            f"{path.name} has mimic joints {found}: elbowsat needs independently actuated joints;"
+            f' lock them (locked_joints = {found}, or mimic_joints = "lock") or remove their <mimic> tags'
+        )
+    warnings.warn(
+        f"{path.name}: locked its mimic joints {found} at their neutral value (a joint that mimics another"
+        f' has no actuator of its own); mimic_joints = "refuse" refuses such a URDF instead',
+        ElbowsatWarning,
+        stacklevel=3,
+    )
+    return (*locked, *found)
+
+
+def _link_of(model: pin.Model, joint: int) -> str:
+    """Name of the first link that ``joint`` moves (the body Pinocchio attached to it)."""
+    for frame in model.frames:
+        if frame.parentJoint == joint and frame.type == pin.FrameType.BODY:
+            return str(frame.name)
+    return str(model.names[joint])
+
+
+def check_inertias(model: pin.Model, path: Path) -> None:
+    """Refuse a negative mass or a rotational inertia that is not positive semi-definite, naming the link.
+
+    Args:
+        model: The model Pinocchio parsed from ``path``.
+        path: The URDF file, for the message.
+
+    Raises:
+        RobotError: If a body's mass (kg) is negative or not finite, or its 3×3 inertia (kg·m²) has an
+            eigenvalue below zero beyond rounding.
+    """
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        mass = float(inertia.mass)
+        if not (np.isfinite(mass) and mass >= 0):
+            raise RobotError(f"{path.name}: link {_link_of(model, j)!r} has mass {mass:g} kg; a mass must be ≥ 0")
+        rotational = np.asarray(inertia.inertia, dtype=float)
+        eigenvalues = np.linalg.eigvalsh(0.5 * (rotational + rotational.T))
+        tolerance = 1e-9 * float(np.abs(eigenvalues).max()) + 1e-12  # [kg·m²]: rounding of a zero inertia
+        if not np.all(np.isfinite(eigenvalues)) or eigenvalues.min() < -tolerance:
+            raise RobotError(
+                f"{path.name}: the inertia of link {_link_of(model, j)!r} is not positive semi-definite"
+                f" (eigenvalues {np.round(eigenvalues, 6).tolist()} kg·m²); fix its <inertia> in the URDF"
+            )
+
+
+def check_limits(model: pin.Model, path: Path) -> None:
+    """Refuse a joint whose lower position limit is above its upper one, naming it.
+
+    Args:
+        model: The model Pinocchio parsed from ``path``.
+        path: The URDF file, for the message.
+
+    Raises:
+        RobotError: If a joint whose configuration is its velocity (revolute, prismatic) has
+            ``lower > upper`` (rad or m).
+    """
+    lower = np.asarray(model.lowerPositionLimit, dtype=float)
+    upper = np.asarray(model.upperPositionLimit, dtype=float)
+    for j in range(1, model.njoints):
+        iq, nq = model.idx_qs[j], model.nqs[j]
+        if nq == model.nvs[j] and np.any(lower[iq : iq + nq] > upper[iq : iq + nq]):
+            raise RobotError(
+                f"{path.name}: joint {str(model.names[j])!r} has lower limit {lower[iq]:g} above upper"
+                f" limit {upper[iq]:g}; swap them in its <limit>"
             )

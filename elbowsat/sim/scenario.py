@@ -29,7 +29,8 @@ from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.base import Controller
 from elbowsat.exceptions import ActuatorError, ElbowsatError, FeasibilityWarning, ScenarioError
 from elbowsat.models.regressor import Regressor
-from elbowsat.models.robots import MIMIC_CHOICES, ROBOTS, Robot, load_robot
+from elbowsat.models.robots import ROBOTS, Robot, load_robot
+from elbowsat.models.urdf_check import MIMIC_CHOICES
 from elbowsat.plants import Plant, build_plant
 from elbowsat.plants.factory import check_realism
 from elbowsat.sim.feasibility import Feasibility, assess
