@@ -54,7 +54,17 @@ def at_bound(u: NDArray[np.float64], limit: NDArray[np.float64]) -> NDArray[np.b
         u: Applied torques in N·m, shape (nv,) or (n, nv).
         limit: Bound ū in N·m, shape (nv,).
     """
-    return np.asarray(np.abs(u) >= limit * AT_BOUND)
+    return np.asarray(_at_or_above(u, limit * AT_BOUND))
+
+
+def _at_or_above(u: NDArray[np.float64], threshold: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """The at-bound test, written once: |u_i| ≥ ``threshold``_i = ū_i :data:`AT_BOUND`.
+
+    Args:
+        u: Applied torques in N·m, shape (nv,) or (n, nv).
+        threshold: ū :data:`AT_BOUND` in N·m, shape (nv,).
+    """
+    return np.abs(u) >= threshold
 
 
 def _vector(value: ArrayLike, nv: int, name: str) -> NDArray[np.float64]:
@@ -169,4 +179,4 @@ class Actuators:
 
     def at_bound(self, u: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Whether each |u_i| is at ū_i: :func:`at_bound`, with its threshold computed once (the simulator's loop)."""
-        return np.abs(u) >= self._threshold
+        return _at_or_above(u, self._threshold)
