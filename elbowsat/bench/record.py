@@ -48,8 +48,8 @@ class BenchmarkRecord(NamedTuple):
         sim_plant_us: Median of the plant's period (``plant.step``: actuators and RK4).
         sim_loop_us: Median of the loop's own work (a step less its update() and plant.step).
         sim_step_ratio: The step's median over a regressor call timed alongside each run (the median
-            over the runs): the figure of the ≤ 12× target, steadier than ``sim_step_us / regressor_us``
-            on a loaded machine.
+            over the runs): the figure of the ``sim_step`` targets (:data:`~elbowsat.bench.table.TARGETS`),
+            steadier than ``sim_step_us / regressor_us`` on a loaded machine.
     """
 
     robot: str

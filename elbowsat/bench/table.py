@@ -15,8 +15,6 @@ TARGETS = {("default", "update"): 3.0, ("binding", "binding"): 6.0, ("binding", 
 TARGETS.update({("default", "sim_step"): 12.0, ("binding", "sim_step"): 12.0})
 #: Robot on which :data:`TARGETS` are reported.
 TARGET_ROBOT = "panda"
-#: Kept for callers of the first benchmark: the former single target on update().
-TARGET_RATIO = 12.0
 
 
 def _fmt(value: float, digits: int = 2, suffix: str = "") -> str:
