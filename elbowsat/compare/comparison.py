@@ -229,7 +229,7 @@ def compare(
 
     Args:
         scenario: The scenario; its ``controller`` key is replaced by each name in turn.
-        controllers: Names (default: all of :data:`~elbowsat.controllers.CONTROLLERS` that can run
+        controllers: Names, each run once (default: all of :data:`~elbowsat.controllers.CONTROLLERS` that can run
             here, see :func:`default_controllers`).
         out: Output folder: ``<controller>/`` (``metrics.json``, ``run.npz``, ``scenario.json``)
             and ``comparison.json``.
@@ -246,7 +246,7 @@ def compare(
     Raises:
         OptionError: If ``workers`` is not a positive integer.
     """
-    names = list(controllers) if controllers is not None else default_controllers()[0]
+    names = list(dict.fromkeys(controllers)) if controllers is not None else default_controllers()[0]
     if not names:
         raise ScenarioError("no controller to compare")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):

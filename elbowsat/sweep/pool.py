@@ -106,7 +106,7 @@ class ProcessPoolBackend(Backend):
                         outcome = crashed
                     except Exception as exc:  # e.g. a job that cannot be pickled
                         outcome = failed_outcome(job, "error", f"unexpected {type(exc).__name__}: {exc}")
-                    del running[job.job_id]
+                    running.pop(job.job_id, None)
                     if live is not None and live.progress is not None:
                         live.progress(job, -1, -1)
                     yield outcome
