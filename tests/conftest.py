@@ -257,6 +257,20 @@ def continuous_elbow_urdf(tmp_path: Path) -> Path:
     return path
 
 
+@pytest.fixture
+def tight_elbow_urdf(tmp_path: Path) -> Path:
+    """Path of the bundled elbow with the forearm's range narrowed to [−1, 1] rad (the shoulder keeps [−π, π])."""
+    base = Path(__file__).resolve().parents[1] / "robots" / "planar_elbow.urdf"
+    text = base.read_text(encoding="utf-8").replace(
+        '<limit effort="4.0" lower="-3.14159265359" upper="3.14159265359"',
+        '<limit effort="4.0" lower="-1.0" upper="1.0"',
+    )
+    assert 'lower="-1.0" upper="1.0"' in text  # the bundled URDF still has the range this narrows
+    path = tmp_path / "tight.urdf"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
 #: Inertia about its axis of the one-joint rotor of :func:`rotor`, kg·m².
 ROTOR_INERTIA = 0.05
 

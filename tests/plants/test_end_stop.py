@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -11,19 +9,6 @@ import elbowsat
 from elbowsat.exceptions import InvalidGainError
 from elbowsat.plants import PinocchioPlant
 from elbowsat.plants.end_stop import STOP_FREQUENCY, EndStops, check_end_stops
-
-BASE = Path(__file__).resolve().parents[2] / "robots" / "planar_elbow.urdf"
-#: The elbow with the forearm's range narrowed to [−1, 1] rad (the shoulder keeps [−π, π]).
-TIGHT = BASE.read_text(encoding="utf-8").replace(
-    '<limit effort="4.0" lower="-3.14159265359" upper="3.14159265359"', '<limit effort="4.0" lower="-1.0" upper="1.0"'
-)
-
-
-@pytest.fixture
-def tight(tmp_path) -> Path:
-    path = tmp_path / "tight.urdf"
-    path.write_text(TIGHT, encoding="utf-8")
-    return path
 
 
 def test_the_stop_resists_only_past_the_range(elbow):
@@ -54,20 +39,20 @@ def _drop(robot, joint_limits, kernel="numpy", steps=400):
 
 
 @pytest.mark.parametrize("kernel", ["numpy", "numba"])
-def test_the_pinocchio_stop_holds_the_joint_near_its_limit(tight, kernel):
+def test_the_pinocchio_stop_holds_the_joint_near_its_limit(tight_elbow_urdf, kernel):
     if kernel == "numba":
         pytest.importorskip("numba")
-    robot = elbowsat.load_robot(tight)
+    robot = elbowsat.load_robot(tight_elbow_urdf)
     free_top, _, _ = _drop(robot, "free", kernel)
     top, q, v = _drop(robot, "stop", kernel)
     assert free_top > 1.5  # without a stop it swings far past 1 rad
     assert 1.0 < top < 1.02 and np.all(np.isfinite(q)) and abs(v[1]) < 1.0  # the stop caught it within 20 mrad
 
 
-def test_a_run_inside_the_ranges_is_the_same_bit_for_bit(tight):
+def test_a_run_inside_the_ranges_is_the_same_bit_for_bit(tight_elbow_urdf):
     def run(joint_limits):
         return elbowsat.Scenario.from_dict(
-            {"robot": str(tight), "duration": 1.0, "plant": {"joint_limits": joint_limits}}
+            {"robot": str(tight_elbow_urdf), "duration": 1.0, "plant": {"joint_limits": joint_limits}}
         ).run()
 
     free, stop = run("free"), run("stop")
@@ -79,11 +64,11 @@ def test_a_run_inside_the_ranges_is_the_same_bit_for_bit(tight):
     assert free.info.controller_settings == stop.info.controller_settings
 
 
-def test_the_mujoco_stop_is_its_own_limit_constraint(tight):
+def test_the_mujoco_stop_is_its_own_limit_constraint(tight_elbow_urdf):
     pytest.importorskip("mujoco")
     from elbowsat.plants import MujocoPlant
 
-    robot = elbowsat.load_robot(tight)
+    robot = elbowsat.load_robot(tight_elbow_urdf)
     tops = {}
     for joint_limits in ("free", "stop"):
         plant = MujocoPlant(robot, joint_limits=joint_limits)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,19 +12,8 @@ import elbowsat
 from elbowsat.cli import main
 from elbowsat.sim.ranges import outside_range, range_warning
 
-BASE = Path(__file__).resolve().parents[2] / "robots" / "planar_elbow.urdf"
-TIGHT = BASE.read_text(encoding="utf-8").replace(
-    '<limit effort="4.0" lower="-3.14159265359" upper="3.14159265359"', '<limit effort="4.0" lower="-1.0" upper="1.0"'
-)
 #: A forearm too weak to hold itself (ū = 0.2 N·m against about 1.7 N·m of gravity): it falls through 1 rad.
 FALLING = {"duration": 2.0, "plant": {"torque_limit": [13.0, 0.2]}, "trajectory": {"q0": [0.0, 0.5], "qf": [0.0, 0.9]}}
-
-
-@pytest.fixture
-def tight(tmp_path) -> Path:
-    path = tmp_path / "tight.urdf"
-    path.write_text(TIGHT, encoding="utf-8")
-    return path
 
 
 def test_outside_range_counts_samples_and_the_furthest_excursion(elbow):
@@ -39,10 +27,10 @@ def test_outside_range_counts_samples_and_the_furthest_excursion(elbow):
     assert range_warning({"range_excess": {}}, 0.0) is None
 
 
-def test_a_run_that_leaves_a_range_reports_it_and_warns_once(tight):
+def test_a_run_that_leaves_a_range_reports_it_and_warns_once(tight_elbow_urdf):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = elbowsat.Scenario.from_dict({"robot": str(tight), **FALLING}).run()
+        result = elbowsat.Scenario.from_dict({"robot": str(tight_elbow_urdf), **FALLING}).run()
     said = [str(w.message) for w in caught if "URDF range" in str(w.message)]
     assert len(said) == 1 and "\n" not in said[0]
     assert said[0].startswith("joints left their URDF range for") and "'elbow' (2.22 past [-1, 1])" in said[0]
@@ -54,19 +42,19 @@ def test_a_run_that_leaves_a_range_reports_it_and_warns_once(tight):
     assert metrics["range_excess"]["elbow"]["past_by"] == pytest.approx(past.max())
 
 
-def test_with_end_stops_the_run_stays_near_the_range_and_does_not_warn(tight):
+def test_with_end_stops_the_run_stays_near_the_range_and_does_not_warn(tight_elbow_urdf):
     stop = {**FALLING, "plant": {**FALLING["plant"], "joint_limits": "stop"}}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = elbowsat.Scenario.from_dict({"robot": str(tight), **stop}).run()
+        result = elbowsat.Scenario.from_dict({"robot": str(tight_elbow_urdf), **stop}).run()
     assert not [w for w in caught if "URDF range" in str(w.message)]
     assert result.metrics()["range_excess"]["elbow"]["past_by"] < 0.02  # the stop's compliance, not 2 rad
 
 
-def test_the_cli_says_it_once_and_metrics_json_holds_it(tight, tmp_path, capfd):
+def test_the_cli_says_it_once_and_metrics_json_holds_it(tight_elbow_urdf, tmp_path, capfd):
     scenario = tmp_path / "falling.toml"
     scenario.write_text(
-        f'robot = "{tight}"\nduration = 2.0\n[plant]\ntorque_limit = [13.0, 0.2]\n'
+        f'robot = "{tight_elbow_urdf}"\nduration = 2.0\n[plant]\ntorque_limit = [13.0, 0.2]\n'
         "[trajectory]\nq0 = [0.0, 0.5]\nqf = [0.0, 0.9]\n",
         encoding="utf-8",
     )
