@@ -12,7 +12,6 @@ exits 0 and its URL stops answering.
 from __future__ import annotations
 
 import contextlib
-import os
 import re
 import signal
 import socket
@@ -20,16 +19,14 @@ import subprocess
 import sys
 import urllib.error
 import urllib.request
-from pathlib import Path
 
 import pytest
+from conftest import child_env
 from replay_helpers import _animation, _arm_without_meshes
 
 import elbowsat
 from elbowsat.cli import main
 from elbowsat.viz.replay import LiveReplay
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def _get(url: str) -> int:
@@ -112,7 +109,7 @@ def test_cli_warns_about_missing_meshes_in_one_line(tmp_path, capfd):
 @pytest.mark.slow
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "kill"])
 def test_cli_live_serves_until_stopped(stop, run_dir):
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    env = child_env()
     process = subprocess.Popen(
         [sys.executable, "-m", "elbowsat", "replay", str(run_dir), "--loop"],
         stdout=subprocess.PIPE,
@@ -148,12 +145,7 @@ def test_cli_html_writes_only_the_file_it_is_given(run_dir, tmp_path):
     home.mkdir()
     before = {p for p in tmp_path.rglob("*")} | {p for p in run_dir.rglob("*")}
     snapshot = {p: p.stat().st_mtime_ns for p in run_dir.rglob("*")}
-    env = {
-        **os.environ,
-        "HOME": str(home),
-        "TMPDIR": str(tmp_path / "work"),
-        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
-    }
+    env = child_env(HOME=str(home), TMPDIR=str(tmp_path / "work"))
     proc = subprocess.run(
         [sys.executable, "-m", "elbowsat", "replay", str(run_dir), "--html", "page.html"],
         cwd=work, env=env, capture_output=True, text=True, timeout=120,

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import shutil
 import subprocess
@@ -24,14 +23,12 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import child_env
 from replay_helpers import _animation, _commands, _payload, _report, _save_run, _tracks
 
 import elbowsat
 from elbowsat.compare import ComparisonResult
 from elbowsat.viz.scene import FPS
-
-ROOT = Path(__file__).resolve().parents[2]
-
 
 # --- the API -----------------------------------------------------------------------------------
 
@@ -43,7 +40,7 @@ def test_import_elbowsat_imports_no_meshcat(tmp_path):
         "assert callable(elbowsat.replay)\n"
         "print('meshcat' in sys.modules)\n"
     )
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    env = child_env()
     proc = subprocess.run(
         [sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60
     )

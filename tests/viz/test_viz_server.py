@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import child_env
 
 import elbowsat
 from elbowsat.viz.server import is_loopback
 
-ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux's /proc/net/tcp")
 
 
@@ -91,7 +91,7 @@ def test_every_listening_socket_of_a_live_replay_is_on_the_loopback(run_dir):
 @pytest.mark.slow
 def test_cli_host_shares_on_purpose_with_a_warning(run_dir):
     """`elbowsat replay RUN --host 0.0.0.0` warns, and then its page server listens on every interface."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    env = child_env()
     process = subprocess.Popen(
         [sys.executable, "-m", "elbowsat", "replay", str(run_dir), "--host", "0.0.0.0"],
         stdout=subprocess.PIPE,
