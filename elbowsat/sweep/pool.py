@@ -77,22 +77,20 @@ class ProcessPoolBackend(Backend):
     def run(self, jobs: Iterable[Job], runs_dir: str | None, live: Live | None = None) -> Iterator[JobOutcome]:  # noqa: D102
         feed = Feed(jobs, self.workers * PER_WORKER)
         pending: dict[Future[JobOutcome], Job] = {}
-        running: dict[str, Job] = {}  # by id: whose progress a live message is
         finished = False
         self._stop.value = 0
         queue = None if live is None else self._progress_queue()
-        self._report(live, running)  # nothing left of an earlier live run
+        self._report(live, pending)  # nothing left of an earlier live run
         try:
             while True:
                 for job in feed.next(len(pending)):
                     pending[self._executor().submit(run_job, job, runs_dir, queue)] = job
-                    running[job.job_id] = job
                 if not pending:
                     break
                 done, _ = wait(pending, timeout=None if live is None else _LIVE_POLL, return_when=FIRST_COMPLETED)
                 if live is not None and live.stop is not None and live.stop():
                     self._stop.value = 1
-                self._report(live, running)  # before the outcomes: a job's last step comes first
+                self._report(live, pending)  # before the outcomes: a job's last step comes first
                 for future in done:
                     job = pending.pop(future)
                     try:
@@ -106,7 +104,6 @@ class ProcessPoolBackend(Backend):
                         outcome = crashed
                     except Exception as exc:  # e.g. a job that cannot be pickled
                         outcome = failed_outcome(job, "error", f"unexpected {type(exc).__name__}: {exc}")
-                    running.pop(job.job_id, None)
                     if live is not None and live.progress is not None:
                         live.progress(job, -1, -1)
                     yield outcome
@@ -115,10 +112,11 @@ class ProcessPoolBackend(Backend):
             if not finished:  # interrupted: stop now, do not wait for the jobs in flight
                 self._discard()
 
-    def _report(self, live: Live | None, running: dict[str, Job]) -> None:
-        """Hand the live jobs' progress messages that have come to ``live.progress`` (or drop them)."""
+    def _report(self, live: Live | None, pending: dict[Future[JobOutcome], Job]) -> None:
+        """Hand the progress messages of the jobs in flight to ``live.progress`` (or drop them)."""
         if self._progress is None:
             return
+        running = {job.job_id: job for job in pending.values()}
         while True:
             try:
                 job_id, step, total = self._progress.get_nowait()
