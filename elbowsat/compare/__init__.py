@@ -1,8 +1,9 @@
 """``elbowsat compare``: several controllers on one plant, one noise seed and the same bounds.
 
-:mod:`~elbowsat.compare.comparison` runs them (each in its own worker process) and reads a
-comparison folder back; :mod:`~elbowsat.compare.command` is the command's handler. It sits above
-:mod:`elbowsat.sim`, whose scenarios it runs: nothing in ``sim`` imports it.
+:mod:`~elbowsat.compare.comparison` runs them (a sweep along the controllers, on the sweep
+engine's process pool) and reads a comparison folder back; :mod:`~elbowsat.compare.command` is
+the command's handler. It sits above :mod:`elbowsat.sim` and :mod:`elbowsat.sweep`, whose
+scenarios and pool it uses: neither imports it.
 """
 
 from elbowsat.compare.comparison import (
@@ -11,6 +12,7 @@ from elbowsat.compare.comparison import (
     ComparisonResult,
     add_optimum_ratios,
     compare,
+    comparison_sweep,
     default_controllers,
     parse_controllers,
     read_comparison,
@@ -23,6 +25,7 @@ __all__ = [
     "ComparisonResult",
     "add_optimum_ratios",
     "compare",
+    "comparison_sweep",
     "default_controllers",
     "parse_controllers",
     "read_comparison",

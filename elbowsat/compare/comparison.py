@@ -121,11 +121,6 @@ def scenario_label(path: str | os.PathLike[str] | None, robot: str | None = None
     return COMPARISON_DEFAULTS.get(name, f"{Path(name).stem} (generic default)")
 
 
-def _shared_options(scenario: Scenario, name: str) -> dict[str, Any]:
-    accepted = CONTROLLERS[name].options
-    return {key: value for key, value in scenario.data["controller_options"].items() if key in accepted}
-
-
 def _row(outcome: JobOutcome, out: Path) -> dict[str, Any]:
     """A controller's row of ``comparison.json``: its run's ``metrics.json``, or its one-line error."""
     name = outcome.row["controller"]
@@ -162,15 +157,14 @@ def _warn_once(outcomes: Sequence[JobOutcome], rows: list[dict[str, Any]]) -> No
         warnings.warn(category(f"{who}: {message}"), stacklevel=3)
 
 
-def _warm_up(scenario: Scenario, names: Sequence[str]) -> None:
+def _warm_up(jobs: Sequence[Job]) -> None:
     """Compile ``proposed``'s numba kernel once here, so that the workers load it from numba's cache."""
-    if "proposed" not in names:
+    job = next((job for job in jobs if job.controller == "proposed"), None)
+    if job is None:
         return
-    data = scenario.to_dict()
-    data["controller_options"] = _shared_options(scenario, "proposed")
     with warnings.catch_warnings(), contextlib.suppress(ElbowsatError):  # the worker says them, and its error
         warnings.simplefilter("ignore")
-        setup = Scenario.from_dict(data, controller="proposed").build()
+        setup = Scenario.from_dict(job.scenario).build()
         start = setup.trajectory(0.0)
         setup.controller.warm_up(start.q, np.zeros(setup.robot.nv), start.q, start.v, start.a)
 
@@ -254,8 +248,8 @@ def compare(
     with warnings.catch_warnings():  # each run says its own warnings, once (_warn_once)
         warnings.simplefilter("ignore")
         scenario.build()  # fail early, before any worker, on a bad scenario
-    spec = comparison_sweep(scenario, names, gains)
-    _warm_up(scenario, names)
+    jobs = [job._replace(folder=job.controller) for job in comparison_sweep(scenario, names, gains).jobs()]
+    _warm_up(jobs)
     directory = Path(out)
     directory.mkdir(parents=True, exist_ok=True)
     count = max(1, min(workers or os.cpu_count() or 1, len(names)))
@@ -264,7 +258,6 @@ def compare(
         if progress is not None:
             progress(job.controller, step, total)
 
-    jobs = [job._replace(folder=job.controller) for job in spec.jobs()]
     with ProcessPoolBackend(count) as backend:
         done = {o.row["controller"]: o for o in backend.run(jobs, str(directory), Live(report, stop))}
     outcomes = [done[name] for name in names]
