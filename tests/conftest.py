@@ -47,12 +47,13 @@ def recorded_gains(model: pin.Model) -> dict[str, Any]:
     """The default Λ and K of the code that recorded the fixtures in tests/data: Λ = 5 s⁻¹, K_i = 60 s⁻¹ · m_i,min.
 
     The fixtures check the simulator and the kernel, not the default rule, whose aims moved since
-    (issue 20, :mod:`elbowsat.controllers.sampling`): the replays give these gains explicitly. On
-    the recorded models the recorded rule's clip did not bind, so this is the same K to the last bit.
+    (issues 20 and 28, :mod:`elbowsat.controllers.sampling`): the replays give these gains explicitly,
+    with m_i,min over the recorded rule's 64 configurations. On the recorded models the recorded
+    rule's clip did not bind, so this is the same K to the last bit.
     """
     from elbowsat.controllers.sampling import gain_scales
 
-    return {"Lambda": 5.0, "K": (60.0 * gain_scales(model).m_min).tolist()}
+    return {"Lambda": 5.0, "K": (60.0 * gain_scales(model, samples=64).m_min).tolist()}
 
 
 def without_timing(row: dict[str, Any]) -> dict[str, Any]:

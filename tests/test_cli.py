@@ -300,8 +300,8 @@ def _bad_simulate(case: str, tmp_path: Path) -> tuple[list[str], tuple[str, ...]
         path = _write(tmp_path / "floating_elbow.urdf", FLOATING_URDF)
         return ["simulate", "--robot", str(path)], ("floating", "'shoulder'")
     if case == "no sampling-aware gain":
-        path = _write(tmp_path / "slow.toml", "dt = 5.0\nduration = 50.0\n")
-        return ["simulate", str(path)], ("no sampling-aware K exists at dt = 5 s", "use dt ≤")
+        path = _write(tmp_path / "slow.toml", "dt = 100.0\nduration = 1000.0\n")
+        return ["simulate", str(path)], ("no sampling-aware K exists at dt = 100 s", "use dt ≤")
     if case == "invalid TOML":
         path = _write(tmp_path / "broken.toml", "duration = = 1\n")
         return ["simulate", str(path)], ("not valid TOML", "broken.toml")

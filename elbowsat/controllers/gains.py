@@ -63,7 +63,8 @@ class AdaptiveSaturatedGains:
     the paper's Section 4 values are :meth:`paper`.
 
     Attributes:
-        Lambda: Λ of (5), in 1/s, scalar or shape (nv,); None: min(25, 0.05/Δt).
+        Lambda: Λ of (5), in 1/s, scalar or shape (nv,); None: 5 (no motion known); a scenario gives
+            the rule's Λ for its move, 5–30 s⁻¹ (:func:`~elbowsat.controllers.sampling.motion_lambda`).
         K: K of (16) and (26), in N·m·s/rad, scalar or shape (nv,); None: from the effective inertias.
         Gamma: Γ of (27), scalar or shape (ℓ,); None: from the adaptation loop's frequency.
         Psi0: Nominal input scaling Ψ0 of (10), scalar or shape (nv,).

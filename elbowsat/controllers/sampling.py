@@ -12,40 +12,53 @@ here):
 
   at the lightest configuration of the joint and, with the joints coupled,
 
-  .. math:: \Delta t\,\max_k \lambda_{\max}\big(D^{-1}(q_k)\,K\big) \le 1
+  .. math:: \Delta t\,\max_k \lambda_{\max}\big(D^{-1}(q_k)\,K\big) \le 0.8
 
-  over the sampled configurations (the coupled loop r_{k+1} = (I − Δt D⁻¹K) r_k stays monotone;
-  λmax(D⁻¹K) over max_i K_i/m_i measured 1.6–3.4 over example-robot-data, so the second bound
-  lowers K on the more coupled arms: by 0.80 on UR5, 0.94 on Panda, none on the elbow);
+  over the sampled configurations: inside the edge 1 of the monotone coupled loop
+  r_{k+1} = (I − Δt D⁻¹K) r_k, for the robust term (24), which adds its own gain along r. The
+  configurations are 1024: 64 missed the lightest poses of a light wrist (with the coupled bound
+  at 1 over 64 of them, 6 of 24 random serial chains with light wrists did not settle or ran away;
+  at 1 over 1024, 2 of 24; at 0.8 over 1024, none of 48);
 * the sliding surface r = ṗ + Λp: Δt Λ_i ≤ 0.05;
 * the adaptation loop of (27) (or Slotine–Li's θ̂): with D ṙ = Y θ̃ − K r and the estimate error
   moving as θ̃̇ = −Γ Yᵀ r, the two form an oscillator of frequency
   ω_a = √λmax(Γ Yᵀ D⁻¹ Y), which grows with the regressor's scale over the inertia. The rule
-  keeps Δt ω_a ≤ 0.5 over the sampled states.
+  keeps Δt ω_a ≤ 0.5 over 64 sampled states.
 
 The defaults are then, per joint,
 
 .. math::
-    K_i = s\,m_{i,\min}\,\mathrm{clip}\Big(500\,\mathrm{s^{-1}},\ \frac{0.1\,\mathrm{s^{-1}}}{m_{i,\min}/m_{i,\max}},
+    K_i = s\,m_{i,\min}\,\mathrm{clip}\Big(500\,\mathrm{s^{-1}},\ \frac{0.01\,\mathrm{s^{-1}}}{m_{i,\min}/m_{i,\max}},
           \ \frac{0.5}{\Delta t}\Big), \qquad
-    \Lambda = \min\Big(25\,\mathrm{s^{-1}}, \frac{0.05}{\Delta t}\Big), \qquad
     \Gamma = \min\Big(3, \frac{0.5^2}{\Delta t^2\,\lambda^*}\Big),
     \quad \lambda^* = \max_k \lambda_{\max}\big(D^{-1} Y Y^\top\big)
 
-with s ≤ 1 the largest factor that keeps the coupled bound, over 64 Halton configurations in the
-joint ranges, with q̇ = ω and ω̇ in [−1, 1] (rad/s, rad/s²). The lower end of the clip makes K
-useful at the heaviest configuration: K_i / m_i,max ≥ 0.1 s⁻¹, a time constant of at most 10 s.
-Where the two ends cross (a joint whose effective inertia spans a ratio m_min/m_max below Δt / 5 s,
-less where the coupled bound lowers K), no sampling-aware K exists: construction fails, naming the
-joint and the largest Δt that works.
+with s ≤ 1 the largest factor that keeps the coupled bound, over Halton configurations in the
+joint ranges (and, for λ*, q̇ = ω and ω̇ in [−1, 1] rad/s, rad/s²). The lower end of the clip
+makes K useful at the heaviest configuration: K_i / m_i,max ≥ 0.01 s⁻¹, a time constant of at
+most 100 s. Where the two ends cross (a joint whose effective inertia spans a ratio m_min/m_max
+below Δt / 50 s, less where the coupled bound lowers K), no sampling-aware K exists: construction
+fails, naming the joint and the largest Δt that works.
 
-The aims (500 s⁻¹ for K/m, 25 s⁻¹ for Λ) come from ``elbowsat benchmark`` (docs/benchmark.md):
-tuned on training moves with the same budget, the sliding-mode laws (this one, Slotine–Li and
-Sadegh–Horowitz) chose K at 7–8 × the earlier rule's 60 s⁻¹ (Δt K/m ≈ 0.45) and Λ of 15–45 s⁻¹ on
-the elbow, UR5 and Panda alike, and the rule above then lowered every buildable controller's ratio
-to the optimum on the held-out moves of all three. On the elbow at 1 kHz it gives K = (123, 25.5),
-8.3 × the paper's (15, 3) (which the earlier rule reproduced; :meth:`AdaptiveSaturatedGains.paper`
-keeps the paper's); on Panda and UR5 it keeps Γ = 3.
+Λ depends on what the controller knows of the move before it starts (:func:`motion_lambda`): the
+desired motion's peak torque demand d = max_i max_t |τ_i(q_d, q̇_d, q̈_d)| / ū_i on the nominal
+model (d ≤ 1: the bounds allow the motion, as the controller sees it),
+
+.. math::
+    \Lambda = \min\Big(\frac{0.05}{\Delta t},\
+        \mathrm{clip}\big(30\,\mathrm{s^{-1}} / \max(1, d)^3,\ 5\,\mathrm{s^{-1}},\ 30\,\mathrm{s^{-1}}\big)\Big),
+
+and 5 s⁻¹ where the motion is not known (a controller built without a scenario). A steep surface
+tracks a motion the bounds allow more tightly; once the bounds bind for long, it asks for a
+velocity Λ‖p‖ the saturated arm cannot brake from, and overshoots. Measured with ``proposed``
+(CHANGELOG, issue 28): on the binding elbow family of docs/peers-study.md, Λ = 25 everywhere
+cost 2–3 × at ψ = 1.3 against Λ = 5; on the benchmark's held-out moves, Λ = 5 everywhere cost
+2–4 × on free moves. The demand rule keeps both. 30 s⁻¹ stays inside the margin: on Panda with
+its unknown 2 kg payload (whose moves bind only on the true plant), Λ of 30–50 s⁻¹ kept a joint
+saturated for most of a fast move. The aim of K (500 s⁻¹, before the coupled bound) comes from
+``elbowsat benchmark``'s tuning of the sliding-mode laws on training moves (docs/benchmark.md);
+:meth:`AdaptiveSaturatedGains.paper` keeps the paper's gains, and on Panda and UR5 the rule keeps
+Γ = 3.
 """
 
 from __future__ import annotations
@@ -76,18 +89,24 @@ __all__ = [
     "default_gains",
     "gain_scales",
     "margin_warnings",
+    "motion_lambda",
 ]
 
 #: Bandwidth K_i / m_i,min of the r-loop that the rule aims for [1/s].
 K_PER_INERTIA = 500.0
 #: Largest Δt K_i / m_i,min (the r-loop's margin, joint by joint).
 K_MARGIN = 0.5
-#: Largest Δt λmax(D⁻¹K) over the sampled configurations (the coupled r-loop stays monotone).
-COUPLED_MARGIN = 1.0
-#: Smallest K_i / m_i,max [1/s]: the r-loop's time constant in the heaviest pose stays under 10 s.
-USEFUL_BANDWIDTH = 0.1
-#: Λ the rule aims for [1/s], and the largest Δt Λ.
-LAMBDA = 25.0
+#: Largest Δt λmax(D⁻¹K) over the sampled configurations, inside the monotone coupled r-loop's 1.
+COUPLED_MARGIN = 0.8
+#: Configurations over which the effective inertias and D⁻¹ are taken (64 miss a light wrist's lightest poses).
+INERTIA_SAMPLES = 1024
+#: Smallest K_i / m_i,max [1/s]: the r-loop's time constant in the heaviest pose stays under 100 s.
+USEFUL_BANDWIDTH = 0.01
+#: Λ on a desired motion the bounds allow [1/s] (Δt Λ = 0.03 at 1 kHz, inside the margin 0.05).
+LAMBDA_FREE = 30.0
+#: Λ where the motion asks for 6^⅓ ≈ 1.8 × ū or more, and where the motion is not known [1/s].
+LAMBDA_BINDING = 5.0
+#: Largest Δt Λ.
 LAMBDA_MARGIN = 0.05
 #: Γ the rule aims for (Γ = 3 I settles every adaptive law on unsaturated UR5 and Panda moves), and the
 #: largest Δt ω_a of the adaptation loop.
@@ -99,7 +118,7 @@ _SLACK = 1.0 + 1e-9
 #: The rule's gains as ``elbowsat benchmark`` may tune them, in every controller that takes them
 #: (docs/benchmark.md). K is searched as a factor of the rule's value on the robot.
 LAMBDA_TUNABLE = Tunable(
-    "Lambda", 1.0, 100.0, source="1/s; default 25: ×1/25 to ×4, to twice the margin 0.05/Δt at 1 kHz (log)"
+    "Lambda", 1.0, 100.0, source="1/s; default 5–30 by the move's demand: to twice the margin 0.05/Δt at 1 kHz (log)"
 )
 K_TUNABLE = Tunable(
     "K",
@@ -147,21 +166,29 @@ class GainScales(NamedTuple):
         if not self.Y.size:
             return 0.0
         weighted = self.Y * np.asarray(Gamma, dtype=float)  # Y Γ, shape (samples, nv, ℓ)
-        # the nonzero eigenvalues of Γ Yᵀ D⁻¹ Y are those of D⁻¹ Y Γ Yᵀ (nv × nv)
-        loops = self.minv @ (weighted @ np.swapaxes(self.Y, 1, 2))
+        # the nonzero eigenvalues of Γ Yᵀ D⁻¹ Y are those of D⁻¹ Y Γ Yᵀ (nv × nv); Y's states are D⁻¹'s first
+        loops = self.minv[: len(self.Y)] @ (weighted @ np.swapaxes(self.Y, 1, 2))
         return math.sqrt(max(float(np.linalg.eigvals(loops).real.max()), 0.0))
 
 
-def gain_scales(model: pin.Model, regressor: Regressor | None = None, samples: int = SAMPLES) -> GainScales:
+def gain_scales(
+    model: pin.Model,
+    regressor: Regressor | None = None,
+    samples: int = INERTIA_SAMPLES,
+    adaptation_samples: int = SAMPLES,
+) -> GainScales:
     """The effective inertias of ``model`` and its regressor's scale, over deterministic Halton states.
 
     The configurations are those of :func:`~elbowsat.models.effective_inertia.effective_inertias`;
-    each state adds q̇ = ω and ω̇ in [−1, 1] (rad/s, rad/s²) from the next 2 nv Halton coordinates.
+    each state of the regressor's scale adds q̇ = ω and ω̇ in [−1, 1] (rad/s, rad/s²) from the next
+    2 nv Halton coordinates, at the first ``adaptation_samples`` configurations (a Halton sequence's
+    prefix: the same configurations as the first D⁻¹).
 
     Args:
         model: Pinocchio model (the URDF's parameters: the controller's prior).
         regressor: The controller's regressor; None skips the adaptation scale.
-        samples: Number of states.
+        samples: Number of configurations for D⁻¹ and the effective inertias.
+        adaptation_samples: Number of states for the regressor's scale, at most ``samples``.
 
     Raises:
         InvalidGainError: If D(q) is singular at a sampled configuration (a joint that carries no
@@ -171,7 +198,7 @@ def gain_scales(model: pin.Model, regressor: Regressor | None = None, samples: i
     nv = model.nv
     Ys = []
     if regressor is not None:
-        for unit in halton_points(3 * nv, samples):  # its first nv coordinates are the configurations'
+        for unit in halton_points(3 * nv, min(adaptation_samples, samples)):  # first nv: the configurations'
             q = configuration_from_unit(model, unit[:nv])
             v = 2.0 * unit[nv : 2 * nv] - 1.0  # [rad/s]
             a = 2.0 * unit[2 * nv :] - 1.0  # [rad/s²]
@@ -184,8 +211,29 @@ def gain_scales(model: pin.Model, regressor: Regressor | None = None, samples: i
     )
 
 
+def motion_lambda(demand: float | None, dt: float) -> float:
+    r"""Λ of the rule, in 1/s, for a desired motion whose peak torque demand is ``demand`` × ū.
+
+    .. math:: \Lambda = \min\big(0.05/\Delta t,\ \mathrm{clip}(30 / \max(1, d)^3,\ 5,\ 30)\big)
+
+    Args:
+        demand: max_i max_t |τ_i| / ū_i of the desired motion on the controller's nominal model
+            (:func:`elbowsat.sim.feasibility.path_demand`); None where the motion is not known,
+            which takes the binding value 5 s⁻¹.
+        dt: Control period in s.
+    """
+    if demand is None or not math.isfinite(demand):
+        aim = LAMBDA_BINDING
+    else:
+        aim = min(LAMBDA_FREE, max(LAMBDA_BINDING, LAMBDA_FREE / max(1.0, demand) ** 3))
+    return min(aim, LAMBDA_MARGIN / dt)
+
+
 def default_gains(scales: GainScales, dt: float, joint_names: Sequence[str]) -> dict[str, NDArray[np.float64]]:
     """The sampling-aware K, Λ (shape (nv,)) and Γ (shape (1,)) of the module's rule.
+
+    Λ is that of a motion not known (:func:`motion_lambda` with no demand); a scenario, which knows
+    its desired motion, gives the controller its own (:meth:`elbowsat.sim.Scenario.build`).
 
     Args:
         scales: :func:`gain_scales` of the model.
@@ -214,7 +262,7 @@ def default_gains(scales: GainScales, dt: float, joint_names: Sequence[str]) -> 
             f" in its heaviest; use dt ≤ {largest_dt:.3g} s"
         )
     K = scales.m_min * per_inertia
-    Lambda = np.full(scales.m_min.size, min(LAMBDA, LAMBDA_MARGIN / dt))
+    Lambda = np.full(scales.m_min.size, motion_lambda(None, dt))
     frequency = scales.adaptation_frequency(1.0)  # ω_a at Γ = I
     Gamma = GAMMA if frequency == 0.0 else min(GAMMA, (GAMMA_MARGIN / (dt * frequency)) ** 2)
     return {"K": K, "Lambda": Lambda, "Gamma": np.array([Gamma])}
@@ -257,7 +305,7 @@ def margin_warnings(
             f" {COUPLED_MARGIN / (dt * rate):.3g} or use dt ≤ {COUPLED_MARGIN / rate:.3g} s"
         )
     if Lambda is not None:
-        for i in np.flatnonzero(dt * Lambda > LAMBDA_MARGIN).tolist():
+        for i in np.flatnonzero(dt * Lambda > LAMBDA_MARGIN * _SLACK).tolist():
             largest_dt = LAMBDA_MARGIN / Lambda[i]
             out.append(
                 f"Lambda = {Lambda[i]:.3g} 1/s on joint {joint_names[i]!r} gives Δt·Λ = {dt * Lambda[i]:.3g} over the"

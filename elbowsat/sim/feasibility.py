@@ -182,3 +182,24 @@ def assess(
     start = np.abs(np.asarray(pin.computeGeneralizedGravity(model, data, trajectory(0.0).q)))
     capacity = np.asarray(capacity, dtype=float)
     return Feasibility(capacity, hold + disturbance, peak + disturbance, start + disturbance)
+
+
+def path_demand(model: pin.Model, limit: ArrayLike, trajectory: Trajectory, horizon: float, dt: float) -> float:
+    r"""The desired motion's peak torque demand over the bound, on a nominal model: what a controller may know.
+
+    .. math:: d = \max_i \max_t |\tau_i(q_d, \dot q_d, \ddot q_d)| / \bar u_i
+
+    on ``model`` (the URDF's parameters, no payload) with Ψ = I and no disturbance: d ≤ 1 where
+    the bounds allow the motion as the controller sees it. The sampling-aware rule sets Λ by it
+    (:func:`elbowsat.controllers.sampling.motion_lambda`).
+
+    Args:
+        model: The controller's nominal model.
+        limit: ū in N·m, shape (nv,).
+        trajectory: The desired motion.
+        horizon: The run's duration in s.
+        dt: Sampling step of the path in s.
+    """
+    bound = np.broadcast_to(np.asarray(limit, dtype=float), (model.nv,))
+    found = assess(model, bound, 0.0, trajectory, horizon, dt)
+    return float(np.max(found.path / bound))

@@ -27,13 +27,14 @@ from elbowsat._validation import format_choices
 from elbowsat._version import versions
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.base import Controller
+from elbowsat.controllers.sampling import motion_lambda
 from elbowsat.exceptions import ActuatorError, ElbowsatError, FeasibilityWarning, ScenarioError
 from elbowsat.models.regressor import Regressor
 from elbowsat.models.robots import ROBOTS, Robot, load_robot
 from elbowsat.models.urdf_check import MIMIC_CHOICES
 from elbowsat.plants import Plant, build_plant
 from elbowsat.plants.factory import check_realism
-from elbowsat.sim.feasibility import Feasibility, assess
+from elbowsat.sim.feasibility import Feasibility, assess, path_demand
 from elbowsat.sim.result import DEFAULT_SETTLE_TOLERANCE, SimulationResult
 from elbowsat.sim.schema import TABLES, TOP, TRAJECTORY_KINDS, check_keys, check_trajectory_keys, check_type, parse_toml
 from elbowsat.sim.simulation import simulate
@@ -248,9 +249,14 @@ class Scenario:
             )
         spec = {**plant_spec, "disturbance": plant_spec.get("disturbance", default_disturbance(robot.model))}
         plant = build_plant(robot, spec, self.data.get("sensor", {}), seed=self.seed, dt=self.dt)
+        options = dict(self.data["controller_options"])
+        kind = CONTROLLERS[self.controller]
+        if "Lambda" in kind.options and "Lambda" not in options:  # the sampling-aware rule's Λ, from the move
+            demand = path_demand(robot.model, robot.actuators.limit, trajectory, self.duration, self.dt)
+            options["Lambda"] = motion_lambda(demand, self.dt)
         try:
-            controller = CONTROLLERS[self.controller].from_options(
-                robot, dt=self.dt, torque_limit=robot.actuators, options=self.data["controller_options"], plant=plant
+            controller = kind.from_options(
+                robot, dt=self.dt, torque_limit=robot.actuators, options=options, plant=plant
             )
         except (ValueError, TypeError, IndexError) as exc:
             if isinstance(exc, ElbowsatError):

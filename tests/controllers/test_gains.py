@@ -41,18 +41,67 @@ def test_paper_gains_are_section4_and_the_shipped_scenario_spells_out_the_same()
 
 
 def test_the_elbow_gets_the_generic_sampling_aware_defaults(elbow, analytic_elbow):
-    """On the elbow the rule gives K = 500 m_min (the coupled bound does not bind), Λ = 25, θ̂(0) = θ, as on any URDF."""
+    """On the elbow K ∝ m_min, the coupled bound at its margin, Λ = 5 (no motion known), θ̂(0) = θ: as on any URDF."""
+    from elbowsat.controllers.sampling import COUPLED_MARGIN, gain_scales
+
     controller = elbowsat.AdaptiveSaturatedController(elbow, dt=0.001)
     t1, t2, t3 = analytic_elbow.theta[:3]
     det_min = t1 * t3 - t3**2 - t2**2
     m_min = np.array([det_min / t3, det_min / (t1 + 2 * t2)])  # from eq. (53), at cos q2 = ±1
-    np.testing.assert_allclose(controller.K, 500 * m_min, rtol=1e-2)
-    np.testing.assert_array_equal(controller.Lambda, [25.0, 25.0])
+    per_inertia = controller.K / m_min
+    assert per_inertia[0] == pytest.approx(per_inertia[1], rel=1e-2)  # one bandwidth K_i / m_i,min on both joints
+    assert 0.001 * per_inertia[0] <= 0.5 * (1 + 1e-2)  # within the per-joint margin
+    # the coupled loop binds on the elbow: Δt λmax(D⁻¹K) sits on its margin
+    assert 0.001 * gain_scales(elbow.model).loop_rate(controller.K) == pytest.approx(COUPLED_MARGIN)
+    np.testing.assert_array_equal(controller.Lambda, [5.0, 5.0])
     assert controller.gains.theta_hat0_scale == 1.0
     assert 0 < controller.Gamma.max() <= 3.0
     # the leakages of (27) and (28) are the paper's: Γ k2 = 0.2 × 0.03 at the rule's Γ = 3, k2 k3 = 0.03 × 5
     assert controller.gains.k2 == pytest.approx(0.006 / 3)
     assert controller.gains.k2 * controller.gains.k3 == pytest.approx(0.15)
+
+
+@pytest.mark.parametrize(
+    ("demand", "dt", "expected"),
+    [
+        (None, 0.001, 5.0),  # the motion is not known: the binding value
+        (0.3, 0.001, 30.0),  # the bounds allow the motion
+        (1.0, 0.001, 30.0),
+        (2.0, 0.001, 5.0),  # 30 / 8 < 5
+        (1.5, 0.001, 30.0 / 1.5**3),
+        (0.5, 0.01, 5.0),  # the margin 0.05 / Δt
+        (0.5, 0.002, 25.0),
+    ],
+)
+def test_lambda_follows_the_motions_demand(demand, dt, expected):
+    from elbowsat.controllers.sampling import motion_lambda
+
+    assert motion_lambda(demand, dt) == pytest.approx(expected)
+
+
+def test_lambda_falls_with_the_demand_and_stays_within_its_margin():
+    from elbowsat.controllers.sampling import motion_lambda
+
+    demands = np.linspace(0.0, 5.0, 101)
+    values = np.array([motion_lambda(float(d), 0.001) for d in demands])
+    assert np.all(np.diff(values) <= 0)
+    assert np.all((values >= 5.0) & (0.001 * values <= 0.05))
+
+
+def test_a_scenario_gives_the_controller_the_lambda_of_its_move():
+    """A scenario knows its desired motion: the binding elbow move gets Λ = 5, a slow one Λ = 30, a given Λ stays."""
+    from elbowsat.sim import load_scenario
+
+    binding = load_scenario("planar_elbow_binding").to_dict()
+    binding["controller_options"] = {}
+    assert float(elbowsat.Scenario.from_dict(binding).build().controller.Lambda[0]) == pytest.approx(5.0)
+    slow = {"duration": 6.0, "trajectory": {"kind": "cubic", "q0": [0.0, 0.0], "qf": [0.2, 0.2], "td": 5.0}}
+    assert float(elbowsat.Scenario.from_dict(slow).build().controller.Lambda[0]) == pytest.approx(30.0)
+    given = {**slow, "controller": {"Lambda": 2.0}}
+    assert float(elbowsat.Scenario.from_dict(given).build().controller.Lambda[0]) == pytest.approx(2.0)
+    for name in ("slotine-li", "sadegh-horowitz", "pd-gravity"):  # every user of the rule
+        built = elbowsat.Scenario.from_dict(binding, controller=name).build().controller
+        assert float(np.asarray(built.describe().get("Lambda", built.Lambda)).ravel()[0]) == pytest.approx(5.0)
 
 
 def test_for_model_overrides(elbow):
@@ -65,7 +114,7 @@ def test_for_model_overrides(elbow):
 @pytest.mark.parametrize("dt", [0.0005, 0.001, 0.002, 0.01])
 @pytest.mark.parametrize("name", ["planar_elbow", "ur5", "panda"])
 def test_defaults_keep_the_sampling_margins(robots, name, dt, rng, random_configuration):
-    """Δt K_i / m_i ≤ 0.5 and Δt λmax(D⁻¹K) ≤ 1 at the rule's sampled configurations, within 25 % at fresh
+    """Δt K_i / m_i ≤ 0.5 and Δt λmax(D⁻¹K) ≤ 0.8 at the rule's sampled configurations, within 25 % at fresh
     random ones; Δt Λ ≤ 0.05."""
     model = robots[name].model
     controller = elbowsat.AdaptiveSaturatedController(robots[name], dt=dt)
@@ -76,7 +125,7 @@ def test_defaults_keep_the_sampling_margins(robots, name, dt, rng, random_config
         upper = np.array(pin.computeMinverse(model, data, q))
         minv = np.triu(upper) + np.triu(upper, 1).T
         assert np.all(dt * controller.K / (1.0 / np.diag(minv)) <= 0.625)
-        assert dt * np.linalg.eigvalsh(root[:, None] * minv * root[None, :]).max() <= 1.25  # λ(D⁻¹K), symmetrised
+        assert dt * np.linalg.eigvalsh(root[:, None] * minv * root[None, :]).max() <= 1.0  # λ(D⁻¹K), symmetrised
     assert np.all(dt * controller.Lambda <= 0.05 + 1e-12)
 
 
@@ -95,12 +144,13 @@ def test_a_user_gain_that_breaks_the_margin_is_kept_with_a_warning(elbow):
 
 
 def test_a_user_gain_within_each_joints_margin_that_breaks_the_coupled_one_warns(robots):
-    """K = 500 m_min on UR5 keeps Δt K_i/m_i,min = 0.5 on every joint, but the coupled loop's Δt λmax(D⁻¹K) is 1.25."""
+    """K = 500 m_min on UR5 keeps Δt K_i/m_i,min = 0.5 on every joint, but the coupled loop's Δt λmax(D⁻¹K) is 1.35."""
     from elbowsat.controllers.sampling import gain_scales
     from elbowsat.exceptions import SamplingMarginWarning
 
     K = 500.0 * gain_scales(robots["ur5"].model).m_min
-    with pytest.warns(SamplingMarginWarning, match=r"Δt·λmax\(D⁻¹K\) = 1\.2\d over the coupled r-loop's margin 1"):
+    margin = r"Δt·λmax\(D⁻¹K\) = 1\.3\d over the coupled r-loop's margin 0\.8"
+    with pytest.warns(SamplingMarginWarning, match=margin):
         controller = elbowsat.AdaptiveSaturatedController(robots["ur5"], gains=AdaptiveSaturatedGains(K=K))
     np.testing.assert_array_equal(controller.K, K)
 

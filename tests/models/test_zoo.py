@@ -125,6 +125,28 @@ def test_random_serial_chains_settle_on_the_defaults(tmp_path, seed):
     _settles({"robot": path, "plant": {"torque_limit": limit.tolist()}})
 
 
+#: Chains of ``random_chain_urdf`` (light wrists, masses over two decades) that did not settle or ran away
+#: under issue 20's rule (the coupled bound at 1 over 64 configurations, Λ = 25), and two that did.
+LIGHT_WRIST_SEEDS = [1009, 1011, 1012, 1014, 1017, 1020, 1000, 1001]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", LIGHT_WRIST_SEEDS)
+def test_random_chains_with_a_light_wrist_settle_on_the_defaults(tmp_path, seed):
+    """3–8 joints, link masses over 0.05–5 kg, a wrist of 0.01–0.05 kg (``elbowsat.models.random_chain``)."""
+    from elbowsat.models.random_chain import random_chain_urdf
+
+    _settles({"robot": _write(tmp_path / f"chain{seed}.urdf", random_chain_urdf(seed))})
+
+
+def test_a_random_chain_is_the_same_for_the_same_seed():
+    from elbowsat.models.random_chain import random_chain_urdf
+
+    assert random_chain_urdf(3) == random_chain_urdf(3) != random_chain_urdf(4)
+    model = pin.buildModelFromXML(random_chain_urdf(3))
+    assert 3 <= model.nv <= 8 and model.inertias[model.nv].mass <= 0.05  # the light wrist
+
+
 def test_one_joint_arm_settles(tmp_path):
     """nv = 1: Pinocchio's regressor has shape (10,) there, the package reshapes it."""
     path = _write(tmp_path / "one.urdf", _chain_urdf([1.0], [0.3], ["0 1 0"], effort=10.0))

@@ -33,10 +33,11 @@ def test_a_run_that_leaves_a_range_reports_it_and_warns_once(tight_elbow_urdf):
         result = elbowsat.Scenario.from_dict({"robot": str(tight_elbow_urdf), **FALLING}).run()
     said = [str(w.message) for w in caught if "URDF range" in str(w.message)]
     assert len(said) == 1 and "\n" not in said[0]
-    assert said[0].startswith("joints left their URDF range for") and "'elbow' (2.22 past [-1, 1])" in said[0]
+    past = np.maximum(result.q[:, 1] - 1.0, -1.0 - result.q[:, 1])  # [rad], the forearm falls below −1 rad
+    assert said[0].startswith("joints left their URDF range for")
+    assert f"'elbow' ({past.max():.3g} past [-1, 1])" in said[0]
     assert 'joint_limits = "stop"' in said[0]
     metrics = result.metrics()
-    past = np.maximum(result.q[:, 1] - 1.0, -1.0 - result.q[:, 1])  # [rad], the forearm falls below −1 rad
     assert metrics["outside_range_time_s"] == pytest.approx((past > 1e-9).sum() * 0.001)
     assert metrics["outside_range_time_s"] > 0.5
     assert metrics["range_excess"]["elbow"]["past_by"] == pytest.approx(past.max())

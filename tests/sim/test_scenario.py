@@ -199,8 +199,9 @@ regressor = "paper"
     np.testing.assert_array_equal(setup.controller.Gamma, np.full(5, 0.5))
     assert setup.controller.regressor.count == 5
     assert setup.trajectory.td == 1.5
-    # the plant keeps Section 4's values; the gains not given take the generic defaults (Λ = 25 at 1 kHz)
-    np.testing.assert_array_equal(setup.controller.Lambda, [25.0, 25.0])
+    # the plant keeps Section 4's values; the gains not given take the generic defaults (Λ from the move: the
+    # cubic to (1, 2) rad in 1.5 s asks for less than ū, so the rule's 30 s⁻¹)
+    np.testing.assert_array_equal(setup.controller.Lambda, [30.0, 30.0])
     np.testing.assert_array_equal(setup.plant.input_scaling, [1.3, 1.3])
     result = scenario.run()
     assert result.steps == 50 and not result.diverged
