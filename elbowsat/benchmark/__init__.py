@@ -10,7 +10,8 @@ From the command line, ``elbowsat benchmark SPEC.toml --out DIR``; from Python::
 The modules, one concept each: :mod:`~elbowsat.benchmark.spec` (the file), :mod:`~elbowsat.benchmark.tasks`
 (the random moves and plants, their regimes), :mod:`~elbowsat.benchmark.objective` (a run's cost),
 :mod:`~elbowsat.benchmark.tuning` (optuna, the same budget for all), :mod:`~elbowsat.benchmark.scoring`
-(ratios to the optimum), :mod:`~elbowsat.benchmark.stats` (bootstrap intervals, paired tests),
+(ratios to the optimum), :mod:`~elbowsat.benchmark.stats` (bootstrap intervals, paired comparisons),
+:mod:`~elbowsat.benchmark.decision` (a cell's winner, or the controllers that are level),
 :mod:`~elbowsat.benchmark.report` (``report.md``), :mod:`~elbowsat.benchmark.run` (the whole benchmark)
 and :mod:`~elbowsat.benchmark.command` (the CLI). The tuned gains it writes,
 ``tuned/<robot>/<controller>.toml``, are the files that ``--gains`` reads (:mod:`elbowsat.sim.gains_file`).

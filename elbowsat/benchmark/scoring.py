@@ -5,27 +5,40 @@ per task: its row in the defaults sweep is the cache, reused on every rerun). Wh
 cannot be solved (Crocoddyl missing, the spec asks for the oracle, the solve failed, or it returned
 a run worse than the oracle's, which no optimum can be), the ``oracle``'s RMS is used instead, and
 the task records which one it was and why. A task whose references both fail is
-left out of the statistics, and counted.
+left out of the statistics, and counted. The reference's own ratio is its RMS over itself, exactly
+1, whether its run settled or not (the not-settled factor is on the other runs' costs only); the
+tasks where it did not settle are counted. Each run's cost is also divided by the oracle's RMS on
+the same task (where the oracle's run is usable), beside the ratio to the reference.
 
-The statistics, per robot, regime (``all``, ``binding``, ``free``), controller and variant
-(``defaults``, ``tuned``): the geometric mean with its bootstrap interval, the median, p90 and
-worst, the settle rate, the runs past a bound, the failed runs, and the controller's compute per
-sample as a multiple of one ``rnea`` call on the robot, both timed in the same instants of the same
-job (:mod:`~elbowsat.sweep.timing`; the median over the tasks); and, for each controller's best variant, its win
-rate against every other's on the same tasks, with the paired Wilcoxon test.
+The statistics (:mod:`~elbowsat.benchmark.stats`), per robot, regime (``all``, ``binding``,
+``free``), controller and variant (``defaults``, ``tuned``): the geometric mean and the IQM with
+their bootstrap intervals, the geometric mean over the oracle, the median, p90 and worst, the
+settle rate, the runs past a bound, the failed runs, and the controller's compute per sample as a
+multiple of one ``rnea`` call on the robot, both timed in the same instants of the same job
+(:mod:`~elbowsat.sweep.timing`; the median over the tasks). For each pair of buildable
+controllers at their best variant (``tuned`` where tuned): the paired ratio, the probability of
+improvement and the Wilcoxon p; and the cell's verdict (:mod:`~elbowsat.benchmark.decision`).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
+from elbowsat.benchmark.decision import ALPHA, decide
 from elbowsat.benchmark.objective import task_cost, usable
-from elbowsat.benchmark.stats import compare_paired, geometric_mean_ci, quantiles
+from elbowsat.benchmark.stats import (
+    CONFIDENCE,
+    RESAMPLES,
+    compare_paired,
+    geometric_mean_ci,
+    iqm_ci,
+    quantiles,
+    smallest_p,
+)
 from elbowsat.benchmark.tasks import REGIMES, Task
 
 __all__ = ["VARIANTS", "TaskScore", "score_tasks", "summarize_scores"]
@@ -43,12 +56,15 @@ class TaskScore:
         regime: ``binding`` or ``free``.
         reference: ``optimal`` or ``oracle``: whose RMS the ratios divide by; None if both failed.
         reference_rms: That RMS in rad, or None.
-        ratios: ``"<variant>/<controller>"`` → cost / reference RMS.
+        ratios: ``"<variant>/<controller>"`` → cost / reference RMS (the reference's own: exactly 1).
         runs: ``"<variant>/<controller>"`` → ``{"status", "violations", "usable", "per_sample_s",
             "rnea_ratio"}`` (the controller's time per sample in s, and over one ``rnea``; None
             where the job was not timed).
         fallback: Why the oracle stands in for the optimum (``failed``: no usable run;
             ``worse than the oracle``: the solve is not an optimum), or None.
+        reference_settled: Whether the reference's run settled (None without a reference).
+        oracle_ratios: ``"<variant>/<controller>"`` → cost / the oracle's RMS (the oracle's own:
+            exactly 1); empty where the oracle's run is not usable.
     """
 
     task: str
@@ -58,6 +74,14 @@ class TaskScore:
     ratios: dict[str, float]
     runs: dict[str, dict[str, Any]]
     fallback: str | None = None
+    reference_settled: bool | None = None
+    oracle_ratios: dict[str, float] = field(default_factory=dict)
+
+
+def _rms(index: Mapping[tuple[str, str, str], Mapping[str, Any]], task: str, name: str) -> float | None:
+    """The RMS ‖p‖ in rad of ``name``'s usable defaults run on ``task``, or None."""
+    row = index.get(("defaults", name, task))
+    return float(row["rms_tracking_error"]) if row is not None and usable(row) else None
 
 
 def _reference(
@@ -68,15 +92,10 @@ def _reference(
     The optimum is taken where its run is usable and no worse than the oracle's: the oracle's run is
     a feasible input on the same true plant, so an "optimum" with a larger RMS is a failed solve.
     """
-
-    def rms(name: str) -> float | None:
-        row = index.get(("defaults", name, task))
-        return float(row["rms_tracking_error"]) if row is not None and usable(row) else None
-
-    oracle = rms("oracle")
+    oracle = _rms(index, task, "oracle")
     if reference != "optimal":
         return ("oracle" if oracle is not None else None), oracle, None
-    optimal = rms("optimal")
+    optimal = _rms(index, task, "optimal")
     if optimal is not None and (oracle is None or optimal <= oracle):
         return "optimal", optimal, None
     why = "failed" if optimal is None else "worse than the oracle"
@@ -107,7 +126,9 @@ def score_tasks(
     scores = []
     for task in tasks:
         ref_name, ref_rms, fallback = _reference(index, task.name, reference)
+        oracle_rms = _rms(index, task.name, "oracle")
         ratios: dict[str, float] = {}
+        oracle_ratios: dict[str, float] = {}
         runs: dict[str, dict[str, Any]] = {}
         for (variant, controller, case), row in index.items():
             if case != task.name:
@@ -120,9 +141,15 @@ def score_tasks(
                 "per_sample_s": _number(row, "controller_s_per_sample"),
                 "rnea_ratio": _number(row, "controller_rnea_ratio"),
             }
+            own = variant == "defaults"
             if ref_rms is not None:
-                ratios[label] = task_cost(row) / ref_rms
-        scores.append(TaskScore(task.name, task.regime, ref_name, ref_rms, ratios, runs, fallback))
+                ratios[label] = 1.0 if own and controller == ref_name else task_cost(row) / ref_rms
+            if oracle_rms is not None:
+                oracle_ratios[label] = 1.0 if own and controller == "oracle" else task_cost(row) / oracle_rms
+        settled = None if ref_name is None else index[("defaults", ref_name, task.name)].get("status") == "settled"
+        scores.append(
+            TaskScore(task.name, task.regime, ref_name, ref_rms, ratios, runs, fallback, settled, oracle_ratios)
+        )
     return scores
 
 
@@ -132,8 +159,11 @@ def _group(scores: Sequence[TaskScore], label: str, seed: int) -> dict[str, Any]
     if not values:
         return None
     ratios = [r["rnea_ratio"] for r in runs if r.get("rnea_ratio") is not None]
+    to_oracle = [s.oracle_ratios[label] for s in scores if label in s.oracle_ratios]
     return {
         "geometric_mean": asdict(geometric_mean_ci(values, seed=seed)),
+        "iqm": asdict(iqm_ci(values, seed=seed)),
+        "oracle_geometric_mean": asdict(geometric_mean_ci(to_oracle, seed=seed)) if to_oracle else None,
         **quantiles(values),
         "tasks": len(values),
         "settle_rate": sum(r["status"] == "settled" for r in runs) / len(runs),
@@ -141,6 +171,25 @@ def _group(scores: Sequence[TaskScore], label: str, seed: int) -> dict[str, Any]
         "failed": sum(not r["usable"] for r in runs),
         "compute_per_sample_rnea": float(np.median(ratios)) if ratios else None,
     }
+
+
+def _pairs(
+    scored: Sequence[TaskScore], labels: Mapping[str, str], seed: int
+) -> tuple[dict[str, dict[str, Any]], dict[str, Any] | None]:
+    """Every ordered pair of the buildable controllers at their ``labels``, and the cell's decision.
+
+    Only the tasks on which every one of them has a ratio are used, so that the pairs and the
+    decision are on the same tasks.
+    """
+    tasks = [s for s in scored if all(label in s.ratios for label in labels.values())]
+    ratios = {name: [s.ratios[label] for s in tasks] for name, label in labels.items()}
+    pairs: dict[str, dict[str, Any]] = {a: {} for a in labels}
+    for a in labels:
+        for b in labels:
+            if a != b and tasks:
+                pairs[a][b] = asdict(compare_paired(ratios[a], ratios[b], seed=seed))
+    decision = decide(ratios, seed=seed) if tasks else None
+    return pairs, None if decision is None else decision.to_dict()
 
 
 def summarize_scores(
@@ -159,9 +208,18 @@ def summarize_scores(
         seed: Seed of the bootstrap.
 
     Returns:
-        Regime → ``{"tasks", "references", "controllers": {name: {variant: stats}}, "wins":
-        {a: {b: comparison}}, "best": label}``.
+        Regime → ``{"tasks", "unscored", "references", "fallbacks", "reference_not_settled",
+        "controllers": {name: {variant: stats}}, "pairs": {a: {b: comparison}}, "decision",
+        "caveats"}``; the pairs and the decision are among the buildable controllers (not the
+        references), each at its best variant, ``tuned`` where it was tuned.
     """
+    from elbowsat.controllers import CONTROLLERS
+
+    buildable = {
+        name: f"{'tuned' if name in tuned else 'defaults'}/{name}"
+        for name in controllers
+        if not CONTROLLERS[name].is_reference
+    }
     out: dict[str, Any] = {}
     for regime in ("all", *REGIMES):
         chosen = [s for s in scores if regime == "all" or s.regime == regime]
@@ -171,19 +229,8 @@ def summarize_scores(
             variants = VARIANTS if name in tuned else ("defaults",)
             stats = {v: _group(scored, f"{v}/{name}", seed) for v in variants}
             table[name] = {v: s for v, s in stats.items() if s is not None}
-        best_label = {name: f"{'tuned' if name in tuned else 'defaults'}/{name}" for name in controllers}
-        wins: dict[str, dict[str, Any]] = {}
-        for a in controllers:
-            wins[a] = {}
-            for b in controllers:
-                if a == b:
-                    continue
-                pairs = [s for s in scored if best_label[a] in s.ratios and best_label[b] in s.ratios]
-                if pairs:
-                    comparison = compare_paired(
-                        [s.ratios[best_label[a]] for s in pairs], [s.ratios[best_label[b]] for s in pairs]
-                    )
-                    wins[a][b] = asdict(comparison)
+        pairs, decision = _pairs(scored, buildable, seed)
+        paired = decision["tasks"] if decision is not None else 0
         out[regime] = {
             "tasks": len(chosen),
             "unscored": len(chosen) - len(scored),
@@ -192,23 +239,17 @@ def summarize_scores(
                 why: sum(s.fallback == why for s in scored)
                 for why in sorted({s.fallback for s in scored if s.fallback is not None})
             },
+            "reference_not_settled": sum(s.reference_settled is False for s in scored),
             "controllers": table,
-            "wins": wins,
-            "best_buildable": _best(table, best_label),
+            "pairs": pairs,
+            "decision": decision,
+            "caveats": {
+                "paired_tasks": paired,
+                "smallest_p": smallest_p(paired),
+                "comparisons": max(len(buildable) - 1, 0),
+                "alpha": ALPHA,
+                "confidence": CONFIDENCE,
+                "resamples": RESAMPLES,
+            },
         }
     return out
-
-
-def _best(table: Mapping[str, Mapping[str, Any]], labels: Mapping[str, str]) -> str | None:
-    """The buildable controller (not a reference) with the lowest geometric mean of its best variant."""
-    from elbowsat.controllers import CONTROLLERS
-
-    best, value = None, math.inf
-    for name, label in labels.items():
-        variant = label.partition("/")[0]
-        stats = table.get(name, {}).get(variant)
-        if CONTROLLERS[name].is_reference or stats is None:
-            continue
-        if stats["geometric_mean"]["value"] < value:
-            best, value = name, stats["geometric_mean"]["value"]
-    return best

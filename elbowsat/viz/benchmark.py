@@ -1,4 +1,9 @@
-"""The benchmark's figures: the ECDF of the per-task ratio to the optimum, and tuned against defaults.
+"""The benchmark's figures: performance profiles of the per-task ratios to the reference, and tuned against defaults.
+
+A performance profile [DM02] is, for each controller, the share of tasks whose ratio to the
+reference is at most τ, drawn over τ on a log axis: the empirical distribution function of its
+ratios, so a curve that is higher at a τ solves more tasks within that factor of the reference, and
+its value at τ = 1 is the share of tasks on which it matched the reference.
 
 Both take the scores of :func:`elbowsat.benchmark.scoring.score_tasks` (plain data, as written in
 ``results.json``), accept ``axes=``, return ``(figure, axes)`` and use no pyplot state. matplotlib
@@ -16,7 +21,7 @@ import numpy as np
 
 from elbowsat._io import atomic_write
 
-__all__ = ["plot_ecdf", "plot_tuned_vs_defaults", "save_figure"]
+__all__ = ["plot_performance_profile", "plot_tuned_vs_defaults", "save_figure"]
 
 
 def _axes(axes: Any) -> tuple[Any, Any]:
@@ -34,7 +39,7 @@ def _ratios(scores: Sequence[Mapping[str, Any]], label: str, regime: str) -> np.
     )
 
 
-def plot_ecdf(
+def plot_performance_profile(
     scores: Sequence[Mapping[str, Any]],
     labels: Sequence[str],
     *,
@@ -42,7 +47,7 @@ def plot_ecdf(
     title: str = "",
     axes: Any = None,
 ) -> tuple[Any, Any]:
-    """The ECDF of each label's per-task ratio to the reference, on a log axis.
+    """The performance profile of each label: the share of its tasks with ratio ≤ τ, over τ on a log axis.
 
     Args:
         scores: Task scores as plain values (``ratios``: ``"<variant>/<controller>"`` → ratio).
@@ -58,9 +63,10 @@ def plot_ecdf(
             continue
         y = np.arange(0, x.size + 1) / x.size  # from 0 at the smallest ratio up to 1
         ax.step(np.r_[x[0], x], y, where="post", label=label, linestyle="--" if label.startswith("defaults/") else "-")
+    ax.axvline(1.0, color="0.5", linewidth=0.8)  # τ = 1: as good as the reference
     ax.set_xscale("log")
-    ax.set_xlabel("RMS ‖p‖ / the reference's, per task")
-    ax.set_ylabel("share of tasks ≤ x")
+    ax.set_xlabel("τ: a run's cost over the reference's RMS ‖p‖ on its task (log)")
+    ax.set_ylabel("share of tasks with ratio ≤ τ")
     ax.set_ylim(0.0, 1.02)
     ax.grid(True, which="both", alpha=0.3)
     ax.set_title(title)

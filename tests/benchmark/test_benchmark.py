@@ -20,7 +20,6 @@ import pytest
 from conftest import child_env
 
 from elbowsat.benchmark import load_benchmark, run_benchmark
-from elbowsat.benchmark.objective import NOT_SETTLED_FACTOR
 from elbowsat.benchmark.run import RESULTS_FILE
 from elbowsat.benchmark.tasks import base_scenario, draw_tasks
 from elbowsat.cli import main
@@ -115,12 +114,14 @@ def test_the_benchmark_writes_its_report_tuned_gains_and_figures(tiny: dict[str,
         gains = load_gains(out / "tuned" / "planar_elbow" / f"{name}.toml")
         assert (gains.robot, gains.controller) == ("planar_elbow", name)
         assert gains.gains == best["gains"]  # repr round-trips a float exactly
-    for score in entry["scores"]:  # the reference's own ratio: 1, or the not-settled factor
-        settled = score["runs"]["defaults/oracle"]["status"] == "settled"
-        assert score["ratios"]["defaults/oracle"] == pytest.approx(1.0 if settled else NOT_SETTLED_FACTOR)
+    for score in entry["scores"]:  # the reference's own ratio: exactly 1, settled or not
+        assert score["ratios"]["defaults/oracle"] == 1.0
+    assert set(summary["pairs"]) == {"proposed", "pd-gravity"} and summary["decision"]["tasks"] == 2
+    assert summary["decision"]["winner"] is None  # 2 tasks cannot show anything: 2/2² = 0.5
     report = (out / "report.md").read_text()
     assert "geometric mean × ref [95 % CI]" in report and "Wilcoxon" in report
-    assert (out / "figures" / "planar_elbow_ecdf_all.png").stat().st_size > 0
+    assert "## What these statistics can show" in report and "cannot name a winner" in report
+    assert (out / "figures" / "planar_elbow_profile_all.png").stat().st_size > 0
     assert (out / "figures" / "planar_elbow_tuned_vs_defaults.png").stat().st_size > 0
 
 

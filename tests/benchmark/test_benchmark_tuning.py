@@ -116,9 +116,10 @@ def test_paired_comparison_counts_wins_and_tests_the_paired_logs() -> None:
     rng = np.random.default_rng(5)
     b = np.exp(rng.normal(0.0, 1.0, 40))
     better = compare_paired(b * 0.5 * np.exp(rng.normal(0.0, 0.1, 40)), b)
-    assert better.win_rate == 1.0 and better.p_value is not None and better.p_value < 1e-6 and better.n == 40
+    assert better.improvement == 1.0 and better.p_value is not None and better.p_value < 1e-6 and better.n == 40
+    assert better.ratio_high is not None and better.ratio_high < 1.0
     same = compare_paired(b, b)
-    assert same.win_rate == 0.5 and same.p_value is None
+    assert same.improvement == 0.5 and same.p_value is None and same.ratio == 1.0
     noise = compare_paired(b * np.exp(rng.normal(0.0, 0.1, 40)), b)
     assert noise.p_value is not None and noise.p_value > 0.01
 
