@@ -120,8 +120,10 @@ def _page(spec: BenchmarkSpec, results: Mapping[str, Any], figures: Mapping[str,
         f" {_jobs(spec, results)} simulated runs of t_d + {spec.settle_time:g} s.",
         f"- {wall}",
         f"- The intervals are wide: with about {spec.test // 2} tasks per regime and robot, a factor of 2 between"
-        " two controllers is often within them. The paired win rates and Wilcoxon p values compare controllers"
-        " on the same tasks; examples/benchmark_dask.toml is a larger spec for a cluster (docs/sweep.md).",
+        " two controllers is often within them. The paired ratios, probabilities of improvement and Wilcoxon p"
+        " values compare controllers on the same tasks, and a cell names a winner only where they show it against"
+        " every other buildable controller (the report's first section says what that needs at these sizes);"
+        " examples/benchmark_dask.toml is a larger spec for a cluster (docs/sweep.md).",
         "",
         "## Fairness",
         "",
@@ -151,8 +153,10 @@ def _page(spec: BenchmarkSpec, results: Mapping[str, Any], figures: Mapping[str,
         "- **The reference.** Each task's ratio divides by the `optimal` reference's RMS on the same task (the"
         " true-plant optimum, solved once per task and cached in the run folder). Where it could not be solved,"
         " or returned a run worse than the oracle's (which no optimum can be), the oracle stands in, and each"
-        " table says on how many tasks. On free tasks the optimum tracks to micro-radians, so ratios there are"
-        " large for every controller and say more about the order than about the size of the gap.",
+        " table says on how many tasks. The reference's own ratio is exactly 1 on every task it is the reference"
+        " of. On free tasks the optimum tracks to micro-radians, so ratios there are large for every controller"
+        " and say more about the order than about the size of the gap; the free tables add each run's cost over"
+        " the oracle's RMS, and say what the optimum knows that no controller does.",
         "",
         *body,
         "",
@@ -197,6 +201,8 @@ def main(argv: list[str] | None = None) -> None:
     figures: dict[str, list[str]] = {}
     for robot, entry in results["robots"].items():
         figures[robot] = []
+        for stale in (ASSETS / "figures").glob(f"{entry['key']}_*.png"):  # figures of an earlier run, renamed since
+            stale.unlink()
         for source in sorted((args.out / "figures").glob(f"{entry['key']}_*.png")):
             target = ASSETS / "figures" / source.name
             target.parent.mkdir(parents=True, exist_ok=True)
