@@ -141,6 +141,33 @@ def _bootstrap(
     return (low, high) if math.isfinite(low) and math.isfinite(high) else None
 
 
+def _iqm(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    from scipy import stats
+
+    return np.asarray(stats.trim_mean(x, 0.25, axis=axis))
+
+
+def _estimate(
+    values: ArrayLike, statistic: Callable[..., np.ndarray], *, logs: bool, method: str, seed: int, confidence: float
+) -> Estimate:
+    """``statistic`` of the ratios (of their logs, exponentiated back, with ``logs``) and its interval.
+
+    Values without spread have no interval (not a point), as fewer than 3 values.
+    """
+    x = _check(values)
+    if x.size == 0:
+        return Estimate(float("nan"), None, None, 0)
+    data = np.log(x) if logs else x
+    back = math.exp if logs else float
+    value = back(float(statistic(data, axis=-1)))
+    interval = (
+        None if np.ptp(data) == 0 else _bootstrap(data, statistic, seed=seed, confidence=confidence, method=method)
+    )
+    if interval is None:
+        return Estimate(value, None, None, int(x.size))
+    return Estimate(value, back(interval[0]), back(interval[1]), int(x.size))
+
+
 def geometric_mean_ci(values: ArrayLike, *, seed: int = 0, confidence: float = CONFIDENCE) -> Estimate:
     """The geometric mean exp(mean(ln x)) of ``values`` (> 0, shape (n,)) with its BCa bootstrap interval.
 
@@ -149,21 +176,7 @@ def geometric_mean_ci(values: ArrayLike, *, seed: int = 0, confidence: float = C
         seed: Seed of the bootstrap's generator (the benchmark's seed).
         confidence: Confidence level of the interval.
     """
-    x = _check(values)
-    if x.size == 0:
-        return Estimate(float("nan"), None, None, 0)
-    logs = np.log(x)
-    value = float(np.exp(logs.mean()))
-    interval = None if np.ptp(logs) == 0 else _bootstrap(logs, np.mean, seed=seed, confidence=confidence, method="BCa")
-    if interval is None:
-        return Estimate(value, None, None, int(x.size))
-    return Estimate(value, math.exp(interval[0]), math.exp(interval[1]), int(x.size))
-
-
-def _iqm(x: np.ndarray, axis: int = -1) -> np.ndarray:
-    from scipy import stats
-
-    return np.asarray(stats.trim_mean(x, 0.25, axis=axis))
+    return _estimate(values, np.mean, logs=True, method="BCa", seed=seed, confidence=confidence)
 
 
 def iqm_ci(values: ArrayLike, *, seed: int = 0, confidence: float = CONFIDENCE) -> Estimate:
@@ -174,12 +187,7 @@ def iqm_ci(values: ArrayLike, *, seed: int = 0, confidence: float = CONFIDENCE) 
         seed: Seed of the bootstrap's generator (the benchmark's seed).
         confidence: Confidence level of the interval.
     """
-    x = _check(values)
-    if x.size == 0:
-        return Estimate(float("nan"), None, None, 0)
-    interval = None if np.ptp(x) == 0 else _bootstrap(x, _iqm, seed=seed, confidence=confidence)
-    low, high = interval if interval is not None else (None, None)
-    return Estimate(float(_iqm(x)), low, high, int(x.size))
+    return _estimate(values, _iqm, logs=False, method="percentile", seed=seed, confidence=confidence)
 
 
 def quantiles(values: ArrayLike) -> dict[str, float]:

@@ -53,15 +53,9 @@ class Handicapped(PDGravityController):
 
     name = "pd-gravity-weak"
 
-    def update(
-        self,
-        q: NDArray[np.float64],
-        v: NDArray[np.float64],
-        q_d: NDArray[np.float64],
-        v_d: NDArray[np.float64],
-        a_d: NDArray[np.float64],
-    ) -> NDArray[np.float64]:
-        return TORQUE_SCALE * super().update(q, v, q_d, v_d, a_d)
+    def update(self, *inputs: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``pd-gravity``'s torque for (q, v, q_d, v_d, a_d), times :data:`TORQUE_SCALE`."""
+        return TORQUE_SCALE * super().update(*inputs)
 
 
 def _run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, other: type[PDGravityController]) -> dict[str, Any]:
