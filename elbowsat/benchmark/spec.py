@@ -7,8 +7,11 @@
     controllers = ["proposed", "pid-antiwindup", "slotine-li", "mpc"]
     reference = "optimal"                            # or "oracle"
     trials = 20                                      # the same budget for every controller
-    train = 6                                        # training tasks per robot
-    test = 30                                        # held-out tasks per robot
+    train = 6                                        # training tasks per robot (tuning sees them)
+    validation = 10                                  # tasks per robot choosing defaults or tuned gains
+    test = 30                                        # held-out tasks per robot (only scored)
+    prune_every = 4                                  # training tasks per pruning step
+    tuning_seeds = 1                                 # studies per robot and controller
     binding_share = 0.5                              # optional: share of binding tasks in each set
     settle_time = 2.0                                # s simulated after t_d
     timeout = 300                                    # optional, s per job
@@ -25,11 +28,13 @@
 
     [robot.ur5]                                      # optional: a robot's base scenario
     base = "ur5_binding"
+    tuning_seeds = 3                                 # optional: this robot's own number of studies
 
     [ranges.proposed]                                # optional: narrower ranges than the declared ones
     Lambda = [1.0, 20.0]
 
-The distributions are those of ``elbowsat sweep``'s ``[random]`` table.
+The distributions are those of ``elbowsat sweep``'s ``[random]`` table. docs/benchmark-spec.md
+documents every key, its default and range, and the number of runs a spec costs.
 """
 
 from __future__ import annotations
@@ -54,9 +59,11 @@ __all__ = ["BENCHMARK_KEYS", "REFERENCES", "BenchmarkSpec", "MoveSpec", "load_be
 
 #: Top-level keys of a benchmark file.
 BENCHMARK_KEYS = (
-    "seed", "robots", "controllers", "reference", "trials", "train", "test", "binding_share",
-    "settle_time", "timeout", "moves", "plants", "robot", "ranges",
+    "seed", "robots", "controllers", "reference", "trials", "train", "validation", "test", "prune_every",
+    "tuning_seeds", "binding_share", "settle_time", "timeout", "moves", "plants", "robot", "ranges",
 )  # fmt: skip
+#: Keys of a ``[robot.<name>]`` table.
+ROBOT_KEYS = ("base", "tuning_seeds")
 #: Keys of ``[moves]``.
 MOVE_KEYS = ("margin", "max_step", "td", "kind")
 #: The references a task may be scored against, best first.
@@ -95,8 +102,12 @@ class BenchmarkSpec:
         controllers: The controllers compared, in order (references are scored, not tuned).
         reference: What each task's RMS is divided by: ``optimal`` (else ``oracle`` where it fails).
         trials: Tuning trials per robot and controller, the same for all.
-        train: Training tasks per robot.
-        test: Held-out tasks per robot.
+        train: Training tasks per robot (tuning sees only these).
+        validation: Validation tasks per robot (they choose between the defaults and the best trials).
+        test: Held-out tasks per robot (only scored).
+        prune_every: Training tasks per pruning step: a trial reports its running objective after each
+            such chunk, and optuna's median pruner may stop it there.
+        tuning_seeds: Studies per robot and controller, each with its own tuning seed.
         seed: The seed every draw derives from.
         binding_share: Share of binding tasks in each set, or None to take the draws as they come.
         settle_time: Seconds simulated after t_d.
@@ -105,6 +116,7 @@ class BenchmarkSpec:
         plants: Dotted scenario key → its distribution (Ψ, payload, disturbance, friction, sensor).
         bases: Robot → its base scenario (a shipped name or a path); default its default scenario.
         ranges: Controller → gain → (low, high) replacing the declared range.
+        robot_seeds: Robot → its own ``tuning_seeds`` (``[robot.<name>] tuning_seeds``).
     """
 
     robots: tuple[str, ...]
@@ -113,6 +125,9 @@ class BenchmarkSpec:
     trials: int = 20
     train: int = 6
     test: int = 30
+    validation: int = 10
+    prune_every: int = 4
+    tuning_seeds: int = 1
     seed: int = 0
     binding_share: float | None = None
     settle_time: float = 2.0
@@ -121,9 +136,19 @@ class BenchmarkSpec:
     plants: dict[str, Distribution] = field(default_factory=dict)
     bases: dict[str, str] = field(default_factory=dict)
     ranges: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)
+    robot_seeds: dict[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name, value in (("trials", self.trials), ("train", self.train), ("test", self.test)):
+        counts = (
+            ("trials", self.trials),
+            ("train", self.train),
+            ("validation", self.validation),
+            ("test", self.test),
+            ("prune_every", self.prune_every),
+            ("tuning_seeds", self.tuning_seeds),
+            *((f"robot.{robot}.tuning_seeds", value) for robot, value in self.robot_seeds.items()),
+        )
+        for name, value in counts:
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
                 raise BenchmarkError(f"benchmark key {name!r} must be a positive integer, got {value!r}")
         if not self.robots:
@@ -141,7 +166,7 @@ class BenchmarkSpec:
             raise BenchmarkError(f"settle_time must be a positive number of seconds, got {self.settle_time!r}")
         if self.timeout is not None and not self.timeout > 0:
             raise BenchmarkError(f"timeout must be a positive number of seconds, got {self.timeout!r}")
-        for robot in self.bases:
+        for robot in {**self.bases, **self.robot_seeds}:
             if robot not in self.robots:
                 raise BenchmarkError(f"[robot.{robot}] is not one of the robots ({format_choices(self.robots)})")
         for controller, gains in self.ranges.items():
@@ -167,6 +192,10 @@ class BenchmarkSpec:
             name for name in self.controllers if CONTROLLERS[name].tunables and not CONTROLLERS[name].is_reference
         )
 
+    def seeds(self, robot: str) -> int:
+        """The number of tuning seeds (studies per controller) on ``robot``."""
+        return self.robot_seeds.get(robot, self.tuning_seeds)
+
     def tunables(self, controller: str) -> tuple[Tunable, ...]:
         """The gains searched for ``controller``, with the spec's ``[ranges]`` applied.
 
@@ -190,7 +219,10 @@ class BenchmarkSpec:
             "reference": self.reference,
             "trials": self.trials,
             "train": self.train,
+            "validation": self.validation,
             "test": self.test,
+            "prune_every": self.prune_every,
+            "tuning_seeds": {robot: self.seeds(robot) for robot in self.robots},
             "seed": self.seed,
             "binding_share": self.binding_share,
             "settle_time": self.settle_time,
@@ -311,11 +343,15 @@ def load_benchmark(source: str | os.PathLike[str] | Mapping[str, Any]) -> Benchm
     if not isinstance(table, Mapping) or not all(isinstance(v, Mapping) for v in table.values()):
         raise BenchmarkError(f"benchmark key 'robot' must be [robot.<name>] tables, got {table!r}")
     bases: dict[str, str] = {}
+    seeds: dict[str, int] = {}
     for robot, entry in table.items():
-        _unknown(entry, ("base",), f"[robot.{robot}]")
-        if not isinstance(entry.get("base"), str):
-            raise BenchmarkError(f"[robot.{robot}] base must be a shipped scenario name or a path")
-        bases[str(robot)] = entry["base"]
+        _unknown(entry, ROBOT_KEYS, f"[robot.{robot}]")
+        if "base" in entry:
+            if not isinstance(entry["base"], str):
+                raise BenchmarkError(f"[robot.{robot}] base must be a shipped scenario name or a path")
+            bases[str(robot)] = entry["base"]
+        if "tuning_seeds" in entry:
+            seeds[str(robot)] = _number(entry["tuning_seeds"], f"robot.{robot}.tuning_seeds", integer=True)
     share = data.get("binding_share")
     timeout = data.get("timeout")
     return BenchmarkSpec(
@@ -325,6 +361,9 @@ def load_benchmark(source: str | os.PathLike[str] | Mapping[str, Any]) -> Benchm
         trials=_number(data.get("trials", 20), "trials", integer=True),
         train=_number(data.get("train", 6), "train", integer=True),
         test=_number(data.get("test", 30), "test", integer=True),
+        validation=_number(data.get("validation", 10), "validation", integer=True),
+        prune_every=_number(data.get("prune_every", 4), "prune_every", integer=True),
+        tuning_seeds=_number(data.get("tuning_seeds", 1), "tuning_seeds", integer=True),
         seed=_number(data.get("seed", 0), "seed", integer=True),
         binding_share=None if share is None else float(_number(share, "binding_share")),
         settle_time=float(_number(data.get("settle_time", 2.0), "settle_time")),
@@ -333,4 +372,5 @@ def load_benchmark(source: str | os.PathLike[str] | Mapping[str, Any]) -> Benchm
         plants=_plants(data.get("plants", {})),
         bases=bases,
         ranges=_ranges(data.get("ranges", {})),
+        robot_seeds=seeds,
     )

@@ -1,13 +1,14 @@
-"""The benchmark's tasks: random moves on random plants, a training set and a disjoint test set per robot.
+"""The benchmark's tasks: random moves on random plants, three disjoint sets per robot.
 
-Each set is drawn from its own stream of the spec's seed (``numpy.random.SeedSequence`` keyed by
-the seed, the robot and the set), so the test set never depends on the training set's size and the
-two never share a draw. A move starts and ends inside every joint limit with the spec's margin,
-moves each joint by at most ``max_step`` rad, and takes t_d drawn from the spec. Each task is
-tagged by regime before any run, from the true plant's path demand against ψ ū
-(:mod:`elbowsat.sim.feasibility`): ``binding`` where the desired motion needs more than the bounds
-give on some joint, else ``free``. With ``binding_share`` the draws are kept until each set holds
-that share of binding tasks.
+The training set is what tuning sees, the validation set chooses between each controller's
+defaults and its best trials, and the test set only scores. Each set is drawn from its own stream
+of the spec's seed (``numpy.random.SeedSequence`` keyed by the seed, the robot and the set's index
+in :data:`SPLITS`), so no set depends on another's size and no two share a draw. A move starts
+and ends inside every joint limit with the spec's margin, moves each joint by at most ``max_step``
+rad, and takes t_d drawn from the spec. Each task is tagged by regime before any run, from the
+true plant's path demand against ψ ū (:mod:`elbowsat.sim.feasibility`): ``binding`` where the
+desired motion needs more than the bounds give on some joint, else ``free``. With ``binding_share``
+the draws are kept until each set holds that share of binding tasks.
 """
 
 from __future__ import annotations
@@ -28,8 +29,8 @@ __all__ = ["REGIMES", "SPLITS", "Task", "base_scenario", "draw_move", "draw_task
 
 #: The regimes a task is tagged with.
 REGIMES = ("binding", "free")
-#: The two sets, in the order of their streams.
-SPLITS = ("train", "test")
+#: The three sets, in the order of their streams (``validation`` came last, so the other two kept theirs).
+SPLITS = ("train", "test", "validation")
 #: Draws tried per task wanted before giving up on a ``binding_share``.
 _ATTEMPTS_PER_TASK = 50
 #: Joint ranges wider than this (rad) are taken as unbounded: the move is drawn in [−π, π].
@@ -41,8 +42,8 @@ class Task:
     """One task: a move on a plant, as dotted scenario keys over the robot's base scenario.
 
     Attributes:
-        name: ``train-000``, ``test-012``: the task's case name in the sweeps.
-        split: ``train`` or ``test``.
+        name: ``train-000``, ``validation-003``, ``test-012``: the task's case name in the sweeps.
+        split: ``train``, ``validation`` or ``test``.
         regime: ``binding`` or ``free``.
         demand: Largest path demand over capacity, max_i τ_path,i / (ψ_i ū_i) (> 1 when binding).
         overrides: Dotted scenario keys and their values (``trajectory.q0``, ``plant.payload``, ...).
@@ -190,12 +191,12 @@ def _regime(base: dict[str, Any], overrides: dict[str, Any]) -> tuple[str, float
 
 
 def draw_tasks(spec: BenchmarkSpec, robot: str, split: str, base: dict[str, Any], model: pin.Model) -> list[Task]:
-    """The ``train`` or ``test`` set of ``robot``: ``spec.train`` or ``spec.test`` tasks.
+    """One set of ``robot``: ``spec.train``, ``spec.validation`` or ``spec.test`` tasks.
 
     Args:
         spec: The benchmark.
         robot: One of ``spec.robots``.
-        split: ``train`` or ``test``.
+        split: One of :data:`SPLITS`.
         base: The robot's base scenario (:func:`base_scenario`).
         model: The robot's model, as the base scenario builds it (locked joints removed).
 
@@ -203,7 +204,7 @@ def draw_tasks(spec: BenchmarkSpec, robot: str, split: str, base: dict[str, Any]
         BenchmarkError: If a move cannot be drawn, or the ``binding_share`` is not reached
             within 50 draws per task.
     """
-    size = spec.train if split == "train" else spec.test
+    size = {"train": spec.train, "validation": spec.validation, "test": spec.test}[split]
     rng = _stream(spec, robot, split)
     wanted: dict[str, int] | None = None
     if spec.binding_share is not None:
