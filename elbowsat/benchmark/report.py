@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from elbowsat._io import atomic_write
+from elbowsat.benchmark.convergence import render_tuning, save_best_so_far
 from elbowsat.benchmark.objective import NOT_SETTLED_FACTOR, PENALTY
 from elbowsat.benchmark.stats import CONFIDENCE
 
@@ -53,6 +54,7 @@ def save_figures(results: Mapping[str, Any], directory: Path) -> dict[str, list[
             name = f"{FIGURES_DIR}/{key}_tuned_vs_defaults.png"
             save_figure(figure, directory / name)
             files.append(name)
+        files += save_best_so_far(entry, robot, directory, FIGURES_DIR)
         out[robot] = files
     return out
 
@@ -186,6 +188,7 @@ def render_report(results: Mapping[str, Any], figures: Mapping[str, list[str]] |
             for name, best in tuning.items():
                 gains = ", ".join(f"{k} = {_gains(v)}" for k, v in best["gains"].items())
                 lines.append(f"| {name} | {best['number']} | {_g(best['value'])} | {gains} |")
+        lines += render_tuning(entry)
         for path in (figures or {}).get(robot, []):
             lines += ["", f"![{Path(path).stem}]({path})"]
     return "\n".join(lines) + "\n"

@@ -1,12 +1,18 @@
-"""Run a benchmark into a folder: draw the tasks, tune, score, report; every step resumes.
+"""Run a benchmark into a folder: draw the tasks, tune, validate, score, report; every step resumes.
 
-The folder holds ``benchmark.json`` (the spec as run, its fingerprint and the versions),
-``tasks.json`` (every task drawn), ``studies/`` (optuna's journals), ``tuning/<robot>/trial-NNN/``
-(each trial's sweep of the training tasks), ``tuned/<robot>/<controller>.toml`` (the best gains),
-``score/<robot>/defaults/`` and ``score/<robot>/tuned/`` (the test tasks' sweeps; the reference's
-rows there are the per-task cache of the optimum), ``results.json``, ``report.md`` and
-``figures/``. Every job runs through :func:`elbowsat.sweep.run_sweep` on one backend (the process
-pool or Dask), so rerunning the same command computes only what is missing.
+The folder holds ``benchmark.json`` (the spec as run, its fingerprint, the fingerprints of the
+controllers' resolved defaults and the versions), ``tasks.json`` (every task drawn), ``studies/``
+(optuna's journals), ``tuning/<robot>/seed-S/trial-NNN/tasks-CC/`` (each pruning step's sweep of the
+training tasks), ``validation/<robot>/`` (the candidates' sweeps of the validation tasks),
+``tuned/<robot>/<controller>.toml`` (the adopted gains), ``score/<robot>/defaults/`` and
+``score/<robot>/tuned/seed-S/`` (the test tasks' sweeps, one per tuning seed; the reference's rows
+are the per-task cache of the optimum), ``results.json``, ``report.md`` and ``figures/``. Every job
+runs through :func:`elbowsat.sweep.run_sweep` on one backend (the process pool or Dask), so
+rerunning the same command computes only what is missing, and a job's id includes its
+controller's resolved defaults (:mod:`~elbowsat.benchmark.sweeps`), so a changed default
+recomputes that controller's rows.
+
+The number of runs a spec costs is in docs/benchmark-spec.md (:func:`planned_jobs` is its upper bound).
 """
 
 from __future__ import annotations
@@ -24,24 +30,29 @@ from typing import Any
 
 from elbowsat._io import remove_entries, write_json
 from elbowsat._version import versions
+from elbowsat.benchmark.adoption import Adoption, most_runs_per_task, runs_per_task, validate
+from elbowsat.benchmark.convergence import tuning_entry
 from elbowsat.benchmark.report import FIGURES_DIR, REPORT_FILE, write_report
 from elbowsat.benchmark.scoring import score_tasks, summarize_scores
 from elbowsat.benchmark.spec import BenchmarkSpec, load_benchmark
-from elbowsat.benchmark.tasks import Task, base_scenario, draw_tasks, robot_key
-from elbowsat.benchmark.tuning import Searched, tune
+from elbowsat.benchmark.sweeps import Progress, Sweeper, defaults_fingerprint
+from elbowsat.benchmark.tasks import SPLITS, Task, base_scenario, draw_tasks, robot_key
+from elbowsat.benchmark.tuning import Searched, Study, tune
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.tunable import default_value
 from elbowsat.exceptions import BenchmarkError, ElbowsatError
-from elbowsat.sim.gains_file import GainsFile, save_gains
-from elbowsat.sweep import Backend, SweepSpec, load_sweep, load_table, make_backend, run_sweep
+from elbowsat.sim.gains_file import save_gains
+from elbowsat.sweep import Backend, SweepSpec, load_sweep, make_backend
 
-__all__ = ["SPEC_FILE", "BenchmarkResult", "run_benchmark"]
+__all__ = ["SPEC_FILE", "BenchmarkResult", "planned_jobs", "run_benchmark"]
 
 SPEC_FILE = "benchmark.json"
 TASKS_FILE = "tasks.json"
 RESULTS_FILE = "results.json"
 #: Everything a benchmark writes in its folder (``--overwrite`` removes these, and only these).
-_OWN = (SPEC_FILE, TASKS_FILE, RESULTS_FILE, REPORT_FILE, FIGURES_DIR, "studies", "tuning", "tuned", "score")
+_OWN = (
+    SPEC_FILE, TASKS_FILE, RESULTS_FILE, REPORT_FILE, FIGURES_DIR, "studies", "tuning", "validation", "tuned", "score",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -71,36 +82,24 @@ class _Plan:
     key: str
     tasks: dict[str, list[Task]]
     train: SweepSpec
+    validation: SweepSpec
     test: SweepSpec
     searched: list[Searched] = field(default_factory=list)
+    fingerprints: dict[str, str] = field(default_factory=dict)
 
 
-@dataclass
-class _Progress:
-    """Jobs done across every sweep of the benchmark, and how many of them this call ran."""
+def planned_jobs(spec: BenchmarkSpec, scored: int, robot: str) -> int:
+    """The jobs of one robot if no trial is pruned and every study has its candidates (an upper bound).
 
-    total: int
-    callback: Callable[[int, int], None] | None
-    finished: int = 0
-    computed: int = 0
-    reused: int = 0
-
-    def sweep(self) -> Callable[[int, int], None]:
-        """The ``progress`` of one :func:`~elbowsat.sweep.run_sweep`: its first call gives the rows reused."""
-        start = self.finished
-        last: list[int] = []
-
-        def call(done: int, total: int) -> None:
-            if not last:
-                self.reused += done
-            else:
-                self.computed += done - last[0]
-            last[:] = [done]
-            self.finished = start + done
-            if self.callback is not None:
-                self.callback(self.finished, self.total)
-
-        return call
+    Args:
+        spec: The benchmark.
+        scored: The controllers of the defaults sweep (the spec's and the references).
+        robot: One of ``spec.robots``.
+    """
+    tuned, seeds = len(spec.tuned), spec.seeds(robot)
+    training = seeds * spec.trials * spec.train * tuned
+    validation = spec.validation * tuned * most_runs_per_task(seeds, spec.trials)
+    return training + validation + spec.test * (scored + tuned * seeds)
 
 
 def _sweep(
@@ -145,27 +144,35 @@ def _plan(spec: BenchmarkSpec, robot: str, scored: list[str]) -> _Plan:
     except ElbowsatError as exc:
         raise BenchmarkError(f"robot {robot!r}: {exc}") from exc
     model = setup.robot.model
-    tasks = {split: draw_tasks(spec, robot, split, base, model) for split in ("train", "test")}
+    tasks = {split: draw_tasks(spec, robot, split, base, model) for split in SPLITS}
+    settings: dict[str, dict[str, Any]] = {}
+    for name in scored:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the defaults' own warnings are the runs' to give
+                settings[name] = Scenario.from_dict(base, controller=name).build().controller.describe()
+        except ElbowsatError as exc:
+            raise BenchmarkError(f"{name} on {robot}: {exc}") from exc
+    fingerprints = {name: defaults_fingerprint(name, described) for name, described in settings.items()}
     searched = []
     for name in spec.tuned:
         tunables = spec.tunables(name)
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # the defaults' own warnings are the runs' to give
-                settings = Scenario.from_dict(base, controller=name).build().controller.describe()
-            defaults = {t.name: default_value(settings, t.name) for t in tunables if t.relative}
+            defaults = {t.name: default_value(settings[name], t.name) for t in tunables if t.relative}
         except ElbowsatError as exc:
             raise BenchmarkError(f"{name} on {robot}: {exc}") from exc
-        start = {t.name: value for t in tunables if (value := t.start(settings)) is not None}
-        searched.append(Searched(name, tunables, defaults, start))
-    first = spec.tuned[:1] or spec.controllers[:1]
+        start = {t.name: value for t in tunables if (value := t.start(settings[name])) is not None}
+        searched.append(Searched(name, tunables, defaults, start, fingerprints[name]))
+    first = list(spec.tuned[:1] or spec.controllers[:1])
     return _Plan(
         robot,
         robot_key(robot),
         tasks,
-        _sweep(base, list(first), tasks["train"], spec),
+        _sweep(base, first, tasks["train"], spec),
+        _sweep(base, first, tasks["validation"], spec),
         _sweep(base, scored, tasks["test"], spec, timing=True),
         searched,
+        fingerprints,
     )
 
 
@@ -227,8 +234,7 @@ def run_benchmark(
     scored, notes = _scored(spec)
     plans = [_plan(spec, robot, scored) for robot in spec.robots]  # a task that cannot be drawn fails here
     tuned = list(spec.tuned)
-    per_robot = spec.trials * spec.train * len(tuned) + spec.test * (len(scored) + len(tuned))
-    counter = _Progress(per_robot * len(plans), progress)
+    counter = Progress(sum(planned_jobs(spec, len(scored), robot) for robot in spec.robots), progress)
     owned = backend is None
     if backend is None:
         backend = make_backend(scheduler, workers)
@@ -236,7 +242,11 @@ def run_benchmark(
         if clear:
             remove_entries(directory, _OWN)
         directory.mkdir(parents=True, exist_ok=True)
-        write_json(directory / SPEC_FILE, {**spec.to_dict(), "fingerprint": spec.fingerprint(), "versions": versions()})
+        defaults = {plan.robot: plan.fingerprints for plan in plans}
+        write_json(
+            directory / SPEC_FILE,
+            {**spec.to_dict(), "fingerprint": spec.fingerprint(), "defaults": defaults, "versions": versions()},
+        )
         write_json(
             directory / TASKS_FILE,
             {plan.robot: [t.to_dict() for split in plan.tasks.values() for t in split] for plan in plans},
@@ -247,10 +257,13 @@ def run_benchmark(
             # from the defaults warns on every run, and each row keeps the run's status
             warnings.simplefilter("ignore")
             for plan in plans:
-                robots[plan.robot] = _run_robot(spec, plan, scored, directory, backend, counter)
+                robots[plan.robot] = _run_robot(
+                    spec, plan, scored, directory, Sweeper(backend, plan.fingerprints, counter)
+                )
     results = {
         "spec": spec.to_dict(),
         "fingerprint": spec.fingerprint(),
+        "defaults": {plan.robot: plan.fingerprints for plan in plans},
         "versions": versions(),
         "tuned": tuned,
         "scored_controllers": scored,
@@ -264,44 +277,51 @@ def run_benchmark(
     return BenchmarkResult(directory, results, report, counter.computed, counter.reused)
 
 
-def _run_robot(
-    spec: BenchmarkSpec, plan: _Plan, scored: list[str], directory: Path, backend: Backend, counter: _Progress
-) -> dict[str, Any]:
-    """Tune, save the tuned gains, score both variants; the robot's entry of ``results.json``."""
-    best: dict[str, Any] = {}
-    if plan.searched:
-        best = tune(
+def _run_robot(spec: BenchmarkSpec, plan: _Plan, scored: list[str], directory: Path, sweep: Sweeper) -> dict[str, Any]:
+    """Tune, validate, save the adopted gains, score both variants; the robot's entry of ``results.json``."""
+    studies: dict[str, list[Study]] = {s.controller: [] for s in plan.searched}
+    for seed in range(spec.seeds(plan.robot) if plan.searched else 0):
+        found = tune(
             plan.robot,
             plan.searched,
             plan.train,
             directory,
             budget=spec.trials,
             seed=spec.seed,
-            backend=backend,
-            progress=counter.sweep,
+            sweep=sweep,
+            prune_every=spec.prune_every,
+            tuning_seed=seed,
+            skipped=sweep.skip,
         )
-        for name, entry in best.items():
-            note = (
-                f"tuned by elbowsat benchmark (fingerprint {spec.fingerprint()}): best of {spec.trials} trials"
-                f" (trial {entry['number']}), training objective {entry['value']:.4g} rad"
-            )
-            save_gains(
-                directory / "tuned" / plan.key / f"{name}.toml", GainsFile(plan.robot, name, entry["gains"], note)
-            )
-    rows: dict[str, list[dict[str, Any]]] = {}
-    folders = {
-        "defaults": directory / "score" / plan.key / "defaults",
-        "tuned": directory / "score" / plan.key / "tuned",
-    }
-    run_sweep(plan.test, folders["defaults"], backend=backend, figures=False, progress=counter.sweep())
-    rows["defaults"] = load_table(folders["defaults"])
-    if best:
-        gains = {name: entry["gains"] for name, entry in best.items()}
-        tuned_spec = dataclasses.replace(plan.test, controllers=tuple(gains), gains=gains)
-        run_sweep(tuned_spec, folders["tuned"], backend=backend, figures=False, progress=counter.sweep())
-        rows["tuned"] = load_table(folders["tuned"])
-    scores = score_tasks(plan.tasks["test"], rows, spec.reference)
-    summary = summarize_scores(scores, scored, list(best), seed=spec.seed)
+        for name, study in found.items():
+            studies[name].append(study)
+    choices: dict[str, Adoption] = {}
+    if studies:
+        most = len(studies) * most_runs_per_task(spec.seeds(plan.robot), spec.trials)
+        sweep.skip(spec.validation * (most - runs_per_task(studies)))
+        choices = validate(plan.validation, studies, directory, plan.key, sweep)
+        for name, choice in choices.items():
+            file = choice.gains_file(plan.robot, f"tuned by elbowsat benchmark (fingerprint {spec.fingerprint()})")
+            save_gains(directory / "tuned" / plan.key / f"{name}.toml", file)
+    rows: dict[str, list[dict[str, Any]]] = {"defaults": sweep(plan.test, directory / "score" / plan.key / "defaults")}
+    seeds = sorted({seed for choice in choices.values() for seed in choice.picks})
+    for seed in seeds:
+        gains = {name: choice.picks[seed].gains for name, choice in choices.items() if seed in choice.picks}
+        spec_ = dataclasses.replace(plan.test, controllers=tuple(gains), gains=gains)
+        rows[f"seed-{seed}"] = sweep(spec_, directory / "score" / plan.key / "tuned" / f"seed-{seed}")
+    sweep.skip(spec.test * sum(spec.seeds(plan.robot) - len(choice.picks) for choice in choices.values()))
+    if choices:
+        rows["tuned"] = [
+            row
+            for name, choice in choices.items()
+            for row in rows["defaults" if not choice.adopted else f"seed-{choice.preferred}"]
+            if row.get("controller") == name
+        ]
+    scores = score_tasks(
+        plan.tasks["test"], {k: v for k, v in rows.items() if k in ("defaults", "tuned")}, spec.reference
+    )
+    by_seed = score_tasks(plan.tasks["test"], rows, spec.reference)
+    summary = summarize_scores(scores, scored, list(choices), seed=spec.seed)
     return {
         "key": plan.key,
         "tasks": {split: len(tasks) for split, tasks in plan.tasks.items()},
@@ -309,7 +329,7 @@ def _run_robot(
             split: {r: sum(t.regime == r for t in tasks) for r in ("binding", "free")}
             for split, tasks in plan.tasks.items()
         },
-        "tuning": best,
+        "tuning": {name: tuning_entry(choice, studies[name], by_seed) for name, choice in choices.items()},
         "summary": summary,
         "scores": [dataclasses.asdict(s) for s in scores],
     }

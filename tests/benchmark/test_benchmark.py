@@ -22,7 +22,8 @@ from conftest import child_env
 from elbowsat.benchmark import load_benchmark, run_benchmark
 from elbowsat.benchmark.objective import NOT_SETTLED_FACTOR
 from elbowsat.benchmark.run import RESULTS_FILE
-from elbowsat.benchmark.tasks import base_scenario, draw_tasks
+from elbowsat.benchmark.sweeps import DEFAULTS_KEY
+from elbowsat.benchmark.tasks import SPLITS, base_scenario, draw_tasks
 from elbowsat.cli import main
 from elbowsat.exceptions import ElbowsatWarning
 from elbowsat.sim import Scenario
@@ -36,6 +37,7 @@ controllers = ["proposed", "pd-gravity"]
 reference = "oracle"
 trials = 3
 train = 2
+validation = 2
 test = 2
 settle_time = 0.2
 
@@ -46,8 +48,9 @@ td = { uniform = [0.2, 0.3] }
 [plants]
 "plant.payload" = { uniform = [0.0, 0.3] }
 """
-#: Jobs of the tiny spec: 3 trials × 2 tasks × 2 tuned, then 2 tasks × (2 + oracle) defaults and × 2 tuned.
-TINY_JOBS = 3 * 2 * 2 + 2 * 3 + 2 * 2
+#: Jobs of the tiny spec: 3 trials × 2 tasks × 2 tuned (one pruning step: none pruned); 2 validation tasks × 2 tuned
+#: × (the defaults + trials 1 and 2); 2 test tasks × (2 + oracle) at the defaults and × 2 tuned.
+TINY_JOBS = 3 * 2 * 2 + 2 * 2 * 3 + 2 * 3 + 2 * 2
 
 
 def _rows(folder: Path) -> int:
@@ -103,7 +106,7 @@ def test_the_benchmark_writes_its_report_tuned_gains_and_figures(tiny: dict[str,
     assert results["tuned"] == ["proposed", "pd-gravity"]
     assert results["references"] == ["oracle"]
     entry = results["robots"]["planar_elbow"]
-    assert entry["tasks"] == {"train": 2, "test": 2}
+    assert entry["tasks"] == {"train": 2, "test": 2, "validation": 2}
     summary = entry["summary"]["all"]
     assert summary["references"] == {"optimal": 0, "oracle": 2}
     for name in ("proposed", "pd-gravity"):
@@ -111,17 +114,35 @@ def test_the_benchmark_writes_its_report_tuned_gains_and_figures(tiny: dict[str,
         stats = summary["controllers"][name]["tuned"]
         assert stats["tasks"] == 2 and stats["geometric_mean"]["value"] > 0
         best = entry["tuning"][name]
-        assert len(best["values"]) == 3 and best["value"] == min(best["values"])
+        assert len(best["values"]) == 3 and best["number"] in (1, 2)  # trial 0 is the defaults' own candidate
+        candidates = best["validation"]["candidates"]
+        assert candidates[0]["label"] == "defaults"  # then the studies' trials, best training objective first
+        assert sorted(c["label"] for c in candidates[1:]) == ["seed 0, trial 1", "seed 0, trial 2"]
+        assert [c["training"] for c in candidates[1:]] == sorted(c["training"] for c in candidates[1:])
+        pick = next(c for c in candidates if c["trial"] == best["number"])
+        assert pick["validation"] == min(c["validation"] for c in candidates[1:])
+        assert best["adopted"] == (pick["validation"] < candidates[0]["validation"])
         gains = load_gains(out / "tuned" / "planar_elbow" / f"{name}.toml")
         assert (gains.robot, gains.controller) == ("planar_elbow", name)
-        assert gains.gains == best["gains"]  # repr round-trips a float exactly
+        if best["adopted"]:
+            assert gains.gains == best["gains"]  # repr round-trips a float exactly
+        else:  # the tuned variant is the defaults: the file sets nothing, and its rows are the defaults'
+            assert gains.gains == {}
+            assert summary["controllers"][name]["tuned"] == summary["controllers"][name]["defaults"]
     for score in entry["scores"]:  # the reference's own ratio: 1, or the not-settled factor
         settled = score["runs"]["defaults/oracle"]["status"] == "settled"
         assert score["ratios"]["defaults/oracle"] == pytest.approx(1.0 if settled else NOT_SETTLED_FACTOR)
     report = (out / "report.md").read_text()
     assert "geometric mean × ref [95 % CI]" in report and "Wilcoxon" in report
-    assert (out / "figures" / "planar_elbow_ecdf_all.png").stat().st_size > 0
-    assert (out / "figures" / "planar_elbow_tuned_vs_defaults.png").stat().st_size > 0
+    assert "Validation (2 tasks) chose between each controller's defaults and its best trials" in report
+    for name in ("proposed", "pd-gravity"):
+        row = next(line for line in report.splitlines() if line.startswith(f"| {name} | ") and "seed 0:" in line)
+        assert ("not adopted" in row) != entry["tuning"][name]["adopted"]
+    studies = [s for name in ("proposed", "pd-gravity") for s in entry["tuning"][name]["studies"]]
+    assert all(len(s["best_so_far"]) == 3 and s["pruned"] == 0 for s in studies)
+    assert ("**not converged**" in report) == (not all(s["converged"] for s in studies))
+    for figure in ("ecdf_all", "tuned_vs_defaults", "best_so_far"):
+        assert (out / "figures" / f"planar_elbow_{figure}.png").stat().st_size > 0
 
 
 def _toml(data: dict[str, Any]) -> str:
@@ -148,8 +169,11 @@ def _toml(data: dict[str, Any]) -> str:
 def test_tuned_gains_round_trip_into_simulate(tiny: dict[str, Any], tmp_path: Path) -> None:
     """`elbowsat simulate TASK.toml --gains FILE` reproduces the benchmark's tuned run of that task."""
     out: Path = tiny["out"]
-    folder = out / "score" / "planar_elbow" / "tuned"
+    best = json.loads((out / RESULTS_FILE).read_text())["robots"]["planar_elbow"]["tuning"]["proposed"]
+    folder = out / "score" / "planar_elbow" / ("tuned/seed-0" if best["adopted"] else "defaults")
     sweep = json.loads((folder / "sweep.json").read_text())
+    for keys in sweep["gains"].values():  # the defaults' fingerprint: in the job ids, not a controller's option
+        keys.pop(DEFAULTS_KEY)
     spec = load_sweep({key: sweep[key] for key in ("base", "controllers", "seeds", "cases", "gains")})
     job = next(j for j in spec.jobs() if j.controller == "proposed" and j.swept["case"] == "test-000")
     scenario = {k: v for k, v in job.scenario.items() if k not in ("controller", "controller_options")}
@@ -159,7 +183,11 @@ def test_tuned_gains_round_trip_into_simulate(tiny: dict[str, Any], tmp_path: Pa
     run = tmp_path / "run"
     assert main(["simulate", str(task), "--gains", str(gains), "--out", str(run), "--no-figures"]) == 0
     metrics = json.loads((run / "metrics.json").read_text())
-    row = next(r for r in csv.DictReader((folder / "results.csv").open()) if r["job_id"] == job.job_id)
+    row = next(
+        r
+        for r in csv.DictReader((folder / "results.csv").open())
+        if (r["controller"], r["case"]) == ("proposed", "test-000")
+    )
     assert metrics["controller"] == "proposed"
     assert metrics["rms_tracking_error"] == pytest.approx(float(row["rms_tracking_error"]), rel=1e-12)
 
@@ -198,18 +226,21 @@ def test_sweep_gains_apply_to_their_controller_only(tiny: dict[str, Any], tmp_pa
 # --- the tasks ---------------------------------------------------------------------------------
 
 
-def test_tasks_are_drawn_from_the_seed_with_a_test_set_that_does_not_depend_on_the_training_set() -> None:
-    spec = load_benchmark({"seed": 3, "train": 2, "test": 3, "plants": {"plant.payload": {"uniform": [0.0, 1.0]}}})
-    bigger = load_benchmark({"seed": 3, "train": 5, "test": 3, "plants": {"plant.payload": {"uniform": [0.0, 1.0]}}})
+def test_the_three_sets_are_drawn_from_the_seed_disjoint_and_none_depends_on_another_size() -> None:
+    plants = {"plant.payload": {"uniform": [0.0, 1.0]}}
+    spec = load_benchmark({"seed": 3, "train": 2, "validation": 2, "test": 3, "plants": plants})
+    bigger = load_benchmark({"seed": 3, "train": 5, "validation": 4, "test": 3, "plants": plants})
     base = base_scenario(spec, "planar_elbow")
     model = Scenario.from_dict(base, controller="pd-gravity").build().robot.model
-    test = draw_tasks(spec, "planar_elbow", "test", base, model)
-    assert test == draw_tasks(spec, "planar_elbow", "test", base, model)
-    assert test == draw_tasks(bigger, "planar_elbow", "test", base, model)
-    train = draw_tasks(spec, "planar_elbow", "train", base, model)
-    assert not {json.dumps(t.overrides) for t in train} & {json.dumps(t.overrides) for t in test}
+    sets = {split: draw_tasks(spec, "planar_elbow", split, base, model) for split in SPLITS}
+    assert sets["test"] == draw_tasks(spec, "planar_elbow", "test", base, model)
+    assert sets["test"] == draw_tasks(bigger, "planar_elbow", "test", base, model)
+    assert draw_tasks(bigger, "planar_elbow", "validation", base, model)[:2] == sets["validation"]
+    assert [t.name for t in sets["validation"]] == ["validation-000", "validation-001"]
+    drawn = [{json.dumps(t.overrides) for t in tasks} for tasks in sets.values()]
+    assert sum(len(d) for d in drawn) == len(set().union(*drawn)) == 7  # no task in two sets
     lower, upper = model.lowerPositionLimit, model.upperPositionLimit
-    for task in train + test:
+    for task in [t for tasks in sets.values() for t in tasks]:
         for key in ("trajectory.q0", "trajectory.qf"):
             q = task.overrides[key]
             assert all(lo + 0.1 <= x <= hi - 0.1 for x, lo, hi in zip(q, lower, upper, strict=True))
@@ -243,6 +274,11 @@ def test_binding_share_is_met() -> None:
         ("trials = 0\n", "'trials' must be a positive integer"),
         ("train = 0\n", "'train' must be a positive integer"),
         ("test = 0\n", "'test' must be a positive integer"),
+        ("validation = 0\n", "'validation' must be a positive integer"),
+        ("prune_every = 0\n", "'prune_every' must be a positive integer"),
+        ('robots = ["ur5"]\n[robot.ur5]\ntuning_seeds = 0\n', "'robot.ur5.tuning_seeds' must be a positive integer"),
+        ("[robot.ur5]\ntuning_seeds = 2\n", "[robot.ur5] is not one of the robots"),
+        ('robots = ["ur5"]\n[robot.ur5]\nseeds = 2\n', "unknown [robot.ur5] key 'seeds'"),
         ("[moves]\nmargin = 4.0\n", "cannot draw a move inside the limits"),
         ("trails = 3\n", "unknown benchmark key 'trails' (did you mean 'trials'?)"),
         ('[plants]\n"plant.payloads" = { uniform = [0.0, 1.0] }\n', "did you mean 'plant.payload'?"),

@@ -1,8 +1,8 @@
 """Tuning and the report's statistics against known truths: a planted optimum, a known geometric mean.
 
 The planted-optimum tests run the real tuning loop (optuna's journal storage, the seeded TPE
-sampler, the sweeps and their tables) on a backend that, instead of simulating, returns an RMS
-with a known minimum in the searched gains.
+sampler, the median pruner, the sweeps and their tables) on a backend that, instead of simulating,
+returns an RMS with a known minimum in the searched gains (scaled per task).
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 
 from elbowsat.benchmark.stats import compare_paired, geometric_mean_ci, quantiles
-from elbowsat.benchmark.tuning import Searched, journal_write, tune
+from elbowsat.benchmark.sweeps import Sweeper
+from elbowsat.benchmark.tuning import STARTUP_TRIALS, WARMUP_STEPS, Searched, Study, journal_write, tune
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.sweep import Backend, Job, JobOutcome, load_sweep
 
@@ -29,26 +30,34 @@ DEFAULT_K = [10.0, 3.0]
 
 
 class PlantedBackend(Backend):
-    """Answers each job with RMS = 1 mrad · exp(Σ ln²(gain / planted)), without simulating."""
+    """Answers each job with RMS = 1 mrad · (1 + task index) · exp(Σ ln²(gain / planted)), without simulating.
+
+    Args:
+        stop_after: Raise KeyboardInterrupt before the job of this number (counted over the backend's life).
+    """
 
     description = "planted"
 
-    def __init__(self) -> None:
-        self.jobs = 0
+    def __init__(self, stop_after: int | None = None) -> None:
+        self.jobs: list[tuple[str, float, str]] = []  # (controller, Lambda, task) of each job run
+        self.stop_after = stop_after
 
-    def run(self, jobs: Iterable[Job], runs_dir: str | None) -> Iterator[JobOutcome]:
+    def run(self, jobs: Iterable[Job], runs_dir: str | None, live: Any = None) -> Iterator[JobOutcome]:
         for job in jobs:
-            self.jobs += 1
+            if self.stop_after is not None and len(self.jobs) == self.stop_after:
+                raise KeyboardInterrupt
             options = job.scenario["controller_options"]
+            self.jobs.append((job.controller, options["Lambda"], job.swept["case"]))
             distance = math.log(options["Lambda"] / PLANTED["Lambda"]) ** 2
             distance += math.log(options["K"][0] / DEFAULT_K[0] / PLANTED["K"]) ** 2
+            scale = 1 + int(job.swept["case"].rpartition("-")[2])
             row = {
                 "job_id": job.job_id,
                 "controller": job.controller,
                 "seed": job.seed,
                 **job.swept,
                 "status": "settled",
-                "rms_tracking_error": 1e-3 * math.exp(distance),
+                "rms_tracking_error": 1e-3 * scale * math.exp(distance),
                 "limit_violations": 0,
             }
             yield JobOutcome(row)
@@ -59,21 +68,35 @@ def _searched() -> Searched:
     return Searched("pd-gravity", tunables, {"K": DEFAULT_K}, {"Lambda": 5.0, "K": 1.0})
 
 
-def _train() -> Any:
-    return load_sweep({"controllers": ["pd-gravity"], "cases": {"train-000": {"trajectory.td": 0.5}}})
+def _train(tasks: int = 1) -> Any:
+    cases = {f"train-{i:03d}": {"trajectory.td": 0.5 + 0.01 * i} for i in range(tasks)}
+    return load_sweep({"controllers": ["pd-gravity"], "cases": cases})
 
 
-def _tune(out: Path, budget: int, backend: Backend) -> dict[str, Any]:
-    return tune("planar_elbow", [_searched()], _train(), out, budget=budget, seed=3, backend=backend)["pd-gravity"]
+def _tune(out: Path, budget: int, backend: Backend, tasks: int = 1, prune_every: int | None = None) -> Study:
+    studies = tune(
+        "planar_elbow",
+        [_searched()],
+        _train(tasks),
+        out,
+        budget=budget,
+        seed=3,
+        sweep=Sweeper(backend, {}),
+        prune_every=prune_every,
+    )
+    return studies["pd-gravity"]
 
 
 def test_tuning_finds_a_planted_optimum_and_starts_from_the_defaults(tmp_path: Path) -> None:
     backend = PlantedBackend()
-    best = _tune(tmp_path, 40, backend)
-    assert backend.jobs == 40
-    assert best["gains"]["Lambda"] == pytest.approx(PLANTED["Lambda"], rel=0.35)
-    assert best["gains"]["K"][0] / DEFAULT_K[0] == pytest.approx(PLANTED["K"], rel=0.35)
-    assert best["value"] < best["values"][0] == pytest.approx(1e-3 * math.exp(math.log(5 / 8) ** 2 + math.log(2) ** 2))
+    study = _tune(tmp_path, 40, backend)
+    assert len(backend.jobs) == 40 and not any(study.pruned)
+    best = study.complete()[0]
+    assert study.gains[best]["Lambda"] == pytest.approx(PLANTED["Lambda"], rel=0.35)
+    assert study.gains[best]["K"][0] / DEFAULT_K[0] == pytest.approx(PLANTED["K"], rel=0.35)
+    assert (
+        study.values[best] < study.values[0] == pytest.approx(1e-3 * math.exp(math.log(5 / 8) ** 2 + math.log(2) ** 2))
+    )
 
 
 def test_a_resumed_tuning_reruns_nothing_and_draws_what_an_uninterrupted_one_would(tmp_path: Path) -> None:
@@ -81,10 +104,53 @@ def test_a_resumed_tuning_reruns_nothing_and_draws_what_an_uninterrupted_one_wou
     backend = PlantedBackend()
     _tune(tmp_path / "cut", 5, backend)
     again = _tune(tmp_path / "cut", 5, backend)  # all done: nothing runs
-    assert backend.jobs == 5 and again["values"] == whole["values"][:5]
+    assert len(backend.jobs) == 5 and again.values == whole.values[:5]
     resumed = _tune(tmp_path / "cut", 12, backend)
-    assert backend.jobs == 12
-    assert resumed["values"] == whole["values"] and resumed["gains"] == whole["gains"]
+    assert len(backend.jobs) == 12
+    assert resumed == whole
+
+
+def test_pruned_trials_stop_and_the_defaults_and_first_trials_run_every_task(tmp_path: Path) -> None:
+    """8 tasks in steps of 2: the median pruner stops poor trials; their remaining tasks are not run."""
+    backend = PlantedBackend()
+    study = _tune(tmp_path, 24, backend, tasks=8, prune_every=2)
+    assert not any(study.pruned[:STARTUP_TRIALS]) and sum(study.pruned) >= 3
+    runs = {}
+    for _, lam, task in backend.jobs:
+        runs.setdefault(lam, []).append(task)
+    tasks = [f"train-{i:03d}" for i in range(8)]
+    for number, pruned in enumerate(study.pruned):
+        ran = runs[study.gains[number]["Lambda"]]
+        if pruned:  # stopped after a whole number of steps, past the warm-up, in the tasks' order
+            assert len(ran) in range(2 * (WARMUP_STEPS + 1), 8, 2) and ran == tasks[: len(ran)]
+            planted = 1e-3 * math.exp(_distance(study.gains[number]))  # on task 0; task i is (1 + i) × that
+            assert study.values[number] == pytest.approx(planted * math.prod(range(1, len(ran) + 1)) ** (1 / len(ran)))
+        else:
+            assert ran == tasks
+    assert len(backend.jobs) == sum(len(v) for v in runs.values()) < 24 * 8
+
+
+def _distance(gains: dict[str, Any]) -> float:
+    return (
+        math.log(gains["Lambda"] / PLANTED["Lambda"]) ** 2 + math.log(gains["K"][0] / DEFAULT_K[0] / PLANTED["K"]) ** 2
+    )
+
+
+@pytest.mark.parametrize("stop_after", [5, 23, 45])
+def test_an_interrupted_pruned_tuning_resumes_to_what_an_uninterrupted_one_gives(
+    tmp_path: Path, stop_after: int
+) -> None:
+    """Interrupted inside a step (5: trial 0; 23: trial 3's last job; 45: trial 8, after its steps 0 and 1 were
+    reported and judged), resumed: the same trials, values and prunes, and no job run twice."""
+    whole_backend = PlantedBackend()
+    whole = _tune(tmp_path / "whole", 16, whole_backend, tasks=6, prune_every=2)
+    backend = PlantedBackend(stop_after)
+    with pytest.raises(KeyboardInterrupt):
+        _tune(tmp_path / "cut", 16, backend, tasks=6, prune_every=2)
+    backend.stop_after = None
+    resumed = _tune(tmp_path / "cut", 16, backend, tasks=6, prune_every=2)
+    assert resumed == whole and any(whole.pruned)
+    assert backend.jobs == whole_backend.jobs
 
 
 # --- statistics ---------------------------------------------------------------------------------
