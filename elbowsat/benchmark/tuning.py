@@ -11,8 +11,9 @@ mean over the tasks done so far) as step c (``trial.report``), and optuna's
 :class:`~optuna.pruners.MedianPruner` decides whether it stops there (``trial.should_prune``, then
 ``study.tell(..., state=PRUNED)``): a pruned trial's remaining tasks are not run. The pruner counts
 only complete trials, and none before :data:`STARTUP_TRIALS` of them are complete, so the defaults
-(trial 0) and the first random draws always run every task; nor does it prune at the first step
-(:data:`WARMUP_STEPS`).
+(trial 0) and the first random draws always run every task; after them a trial may stop as early as
+its first step (:data:`WARMUP_STEPS` is 0: on the shipped spec's planar elbow a warm-up of one step
+let 95 % of the training tasks run; the same trials' values, replayed without it, 55–77 %).
 
 **The studies advance together.** Chunk c of trial n of every controller still running that trial is
 one sweep (``DIR/tuning/<robot>/seed-S/trial-NNN/tasks-CC``, on the shared backend), so the workers
@@ -52,7 +53,7 @@ __all__ = ["STARTUP_TRIALS", "WARMUP_STEPS", "Searched", "Study", "chunks", "obj
 #: median pruner waits for as many complete trials, so none of these is pruned.
 STARTUP_TRIALS = 4
 #: Pruning steps (chunks of ``prune_every`` tasks) a trial always runs before the pruner may stop it.
-WARMUP_STEPS = 1
+WARMUP_STEPS = 0
 
 #: Runs one sweep into a folder and gives its rows (:class:`~elbowsat.benchmark.sweeps.Sweeper`).
 SweepRunner = Callable[[SweepSpec, Path], list[dict[str, Any]]]

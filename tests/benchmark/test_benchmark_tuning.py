@@ -140,7 +140,7 @@ def _distance(gains: dict[str, Any]) -> float:
 def test_an_interrupted_pruned_tuning_resumes_to_what_an_uninterrupted_one_gives(
     tmp_path: Path, stop_after: int
 ) -> None:
-    """Interrupted inside a step (5: trial 0; 23: trial 3's last job; 45: trial 8, after its steps 0 and 1 were
+    """Interrupted inside a step (5: trial 0; 23: trial 3's last job; 45: trial 10, after its steps 0 and 1 were
     reported and judged), resumed: the same trials, values and prunes, and no job run twice."""
     whole_backend = PlantedBackend()
     whole = _tune(tmp_path / "whole", 16, whole_backend, tasks=6, prune_every=2)
