@@ -85,12 +85,9 @@ def _knows(results: Mapping[str, Any]) -> list[str]:
     return lines
 
 
-def _jobs(spec: BenchmarkSpec, results: Mapping[str, Any]) -> int:
-    scored, tuned = len(results["scored_controllers"]), len(results["tuned"])
-    return len(spec.robots) * (spec.trials * spec.train * tuned + spec.test * (scored + tuned))
-
-
-def _page(spec: BenchmarkSpec, results: Mapping[str, Any], figures: Mapping[str, list[str]], wall: str) -> str:
+def _page(
+    spec: BenchmarkSpec, results: Mapping[str, Any], figures: Mapping[str, list[str]], wall: str, jobs: int
+) -> str:
     report = render_report(results, figures).splitlines()
     body = [("#" + line if line.startswith("#") else line) for line in report[1:]]  # one level down
     plants = ", ".join(f"`{key}` {_dist(dist)}" for key, dist in results["spec"]["plants"].items())
@@ -112,12 +109,16 @@ def _page(spec: BenchmarkSpec, results: Mapping[str, Any], figures: Mapping[str,
         "elbowsat simulate --gains docs/benchmark/tuned/ur5/proposed.toml --robot ur5",
         "```",
         "",
+        "Every key of the spec, the three task sets, pruning, validation and the number of runs a spec costs are"
+        " in [benchmark-spec.md](benchmark-spec.md).",
+        "",
         "## Size",
         "",
         f"- {len(spec.robots)} robots ({', '.join(spec.robots)}), {len(results['scored_controllers'])} controllers"
-        f" of which {len(results['tuned'])} tuned, {spec.trials} tuning trials per robot and controller,"
-        f" {spec.train} training and {spec.test} held-out tasks per robot, {share}:"
-        f" {_jobs(spec, results)} simulated runs of t_d + {spec.settle_time:g} s.",
+        f" of which {len(results['tuned'])} tuned, {spec.trials} tuning trials per robot, controller and tuning"
+        " seed (tuning seeds: " + ", ".join(f"{robot} {spec.seeds(robot)}" for robot in spec.robots) + "),"
+        f" {spec.train} training, {spec.validation} validation and {spec.test} held-out tasks per robot, {share}:"
+        f" {jobs} simulated runs of t_d + {spec.settle_time:g} s (pruned trials skip the rest of theirs).",
         f"- {wall}",
         f"- The intervals are wide: with about {spec.test // 2} tasks per regime and robot, a factor of 2 between"
         " two controllers is often within them. The paired win rates and Wilcoxon p values compare controllers"
@@ -126,10 +127,12 @@ def _page(spec: BenchmarkSpec, results: Mapping[str, Any], figures: Mapping[str,
         "## Fairness",
         "",
         f"- **The same trials, tasks and seeds for every controller.** Each tuned controller gets {spec.trials}"
-        " optuna trials on each robot (trial 0 is its shipped defaults; then random draws, then TPE, each seeded"
-        " by the spec's seed, the robot, the controller and the trial number), on the same training tasks. Every"
+        " optuna trials per robot and tuning seed (trial 0 is its shipped defaults; then random draws, then TPE,"
+        " each seeded by the spec's seed, the robot, the controller, the tuning seed and the trial number), on"
+        f" the same training tasks in the same order; after every {spec.prune_every} tasks optuna's median pruner"
+        " may stop a trial that is worse than the median of the complete ones (never the first four). Every"
         " controller, tuned or not, is then scored on the same held-out tasks with the same simulation seed."
-        " The training and test sets come from separate streams of the seed and share no task.",
+        " The training, validation and test sets come from separate streams of the seed and share no task.",
         f"- **The tasks.** Moves start and end {moves['margin']:g} rad inside every joint limit, move each joint"
         f" by at most {moves['max_step']:g} rad, with t_d {_dist(moves['td'])} s and the trajectory kind"
         f" {_dist(moves['kind'])};"
@@ -137,8 +140,9 @@ def _page(spec: BenchmarkSpec, results: Mapping[str, Any], figures: Mapping[str,
         " motion needs more than ψ·ū on some joint (the pre-run feasibility check), else *free*.",
         f"- **The objective** is the geometric mean of RMS ‖p‖ over the training tasks; a run that failed,"
         f" diverged, went past a bound or is not finite counts {PENALTY:g} rad, one that did not settle"
-        f" {NOT_SETTLED_FACTOR:g} × its RMS. The tuned gains are the best trial's on the training tasks; the"
-        " test set never chooses between defaults and tuned gains.",
+        f" {NOT_SETTLED_FACTOR:g} × its RMS. The validation tasks choose the tuned gains among the best"
+        " trials, and they are adopted only if they beat the defaults there (else the tuned variant is the"
+        " defaults); the test set never chooses.",
         "- **The ranges**, declared by each controller in its own module next to its defaults (a gain that"
         " scales with the robot is searched as a factor of the default rule's value):",
         "",
@@ -158,8 +162,8 @@ def _page(spec: BenchmarkSpec, results: Mapping[str, Any], figures: Mapping[str,
         "",
         "## Tuned gains",
         "",
-        "Each file is the best trial of one controller on one robot, for `--gains FILE` of `elbowsat simulate`,"
-        " `compare` and `sweep`:",
+        "Each file holds the gains of one controller on one robot adopted on validation (none, with a note,"
+        " where the defaults won), for `--gains FILE` of `elbowsat simulate`, `compare` and `sweep`:",
         "",
     ]
     for entry in results["robots"].values():
@@ -207,7 +211,7 @@ def main(argv: list[str] | None = None) -> None:
             target = ASSETS / "tuned" / entry["key"] / f"{name}.toml"
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(source, target)
-    text = _page(spec, results, figures, wall).encode()
+    text = _page(spec, results, figures, wall, result.computed + result.reused).encode()
     atomic_write(PAGE, lambda handle: handle.write(text))
     print(f"wrote {PAGE} and {ASSETS}/ ({minutes:.1f} min)")
 

@@ -156,6 +156,13 @@ def test_python_blocks_run(block, workdir, monkeypatch):
 def test_toml_blocks_are_scenarios(block, workdir, monkeypatch):
     path, _, text = block
     monkeypatch.chdir(workdir)
+    if path.name == "benchmark-spec.md":  # a benchmark spec: it loads and validates
+        from elbowsat._toml import parse_toml_text
+        from elbowsat.benchmark import load_benchmark
+        from elbowsat.exceptions import BenchmarkError
+
+        load_benchmark(parse_toml_text(text, path.name, BenchmarkError))
+        return
     if "invalid TOML" in text:
         with pytest.raises(elbowsat.ScenarioError, match="Cannot overwrite a value"):
             schema.parse_toml(text, "both.toml")
@@ -264,6 +271,19 @@ def test_scenarios_md_lists_every_metric_series_and_exit_code(section4_result):
     assert _table_keys(text, "### `run.npz`") == set(SERIES)
     codes = re.findall(r"^\| (\d+) \|", text.split("### Exit codes", 1)[1], re.M)
     assert codes == ["0", "1", "2", "130", "143"]
+
+
+def test_benchmark_spec_md_documents_every_key():
+    """Every key of a spec, of its ``[moves]`` and ``[robot.<name>]`` tables, is on docs/benchmark-spec.md."""
+    from elbowsat.benchmark.spec import BENCHMARK_KEYS, MOVE_KEYS, ROBOT_KEYS
+
+    text = _doc("benchmark-spec.md")
+    rows = set(re.findall(r"^\| `(\w+)` \|", text, re.M))
+    assert set(BENCHMARK_KEYS) | set(MOVE_KEYS) <= rows, sorted(set(BENCHMARK_KEYS) | set(MOVE_KEYS) - rows)
+    assert all(f"`{key}`" in text for key in ROBOT_KEYS)
+    for page in ("benchmark.md", "index.md"):
+        assert "benchmark-spec.md" in _doc(page), page
+    assert "docs/benchmark-spec.md" in (ROOT / "README.md").read_text(encoding="utf-8")
 
 
 def test_api_md_lists_every_controller():

@@ -7,9 +7,12 @@ From the command line, ``elbowsat benchmark SPEC.toml --out DIR``; from Python::
     result = run_benchmark("examples/benchmark_small.toml", "runs/benchmark", workers=2)
     print(result.report.read_text())
 
-The modules, one concept each: :mod:`~elbowsat.benchmark.spec` (the file), :mod:`~elbowsat.benchmark.tasks`
-(the random moves and plants, their regimes), :mod:`~elbowsat.benchmark.objective` (a run's cost),
-:mod:`~elbowsat.benchmark.tuning` (optuna, the same budget for all), :mod:`~elbowsat.benchmark.scoring`
+The modules, one concept each: :mod:`~elbowsat.benchmark.spec` (the file, docs/benchmark-spec.md),
+:mod:`~elbowsat.benchmark.tasks` (the random moves and plants of the three sets, their regimes),
+:mod:`~elbowsat.benchmark.objective` (a run's cost), :mod:`~elbowsat.benchmark.tuning` (optuna, the same
+budget for all, pruned over tasks), :mod:`~elbowsat.benchmark.adoption` (validation: the defaults or a
+tuned trial), :mod:`~elbowsat.benchmark.convergence` (best-so-far curves, the spread across tuning
+seeds), :mod:`~elbowsat.benchmark.sweeps` (the jobs' identity, stale rows reused), :mod:`~elbowsat.benchmark.scoring`
 (ratios to the optimum), :mod:`~elbowsat.benchmark.stats` (bootstrap intervals, paired tests),
 :mod:`~elbowsat.benchmark.report` (``report.md``), :mod:`~elbowsat.benchmark.run` (the whole benchmark)
 and :mod:`~elbowsat.benchmark.command` (the CLI). The tuned gains it writes,
