@@ -328,3 +328,12 @@ def test_importing_the_benchmark_imports_neither_matplotlib_nor_optuna() -> None
     done = subprocess.run([sys.executable, "-c", code], env=child_env(), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("name", ["benchmark.toml", "benchmark_dask.toml"])
+def test_the_shipped_specs_meet_the_budget_that_converges_and_generalizes(name: str) -> None:
+    """At least 48 trials on 16 training tasks, a validation set, 32 test tasks per regime, 3 tuning seeds somewhere."""
+    spec = load_benchmark(Path(__file__).resolve().parents[2] / "examples" / name)
+    assert spec.trials >= 48 and spec.train >= 16 and spec.validation >= 1 and spec.prune_every < spec.train
+    assert spec.binding_share is not None and min(spec.binding_share, 1 - spec.binding_share) * spec.test >= 32
+    assert max(spec.seeds(robot) for robot in spec.robots) >= 3 and spec.seeds("planar_elbow") >= 3
