@@ -8,7 +8,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from sweep_helpers import SerialBackend
 
+from elbowsat.benchmark import run_benchmark
 from elbowsat.benchmark.adoption import CANDIDATES, validate
 from elbowsat.benchmark.convergence import best_so_far, converged, last_improvement, spread
 from elbowsat.benchmark.tuning import Study
@@ -122,3 +124,49 @@ def test_an_equal_score_keeps_the_defaults(tmp_path: Path) -> None:
     choice = validate(_validation(), {"pd-gravity": [study]}, tmp_path, "x", _planted({None: 1.0, 8.0: 1.0}))
     assert not choice["pd-gravity"].adopted  # adopting needs a strictly better validation objective
     assert dataclasses.asdict(choice["pd-gravity"].defaults)["trial"] is None
+
+
+@pytest.mark.slow
+def test_several_tuning_seeds_are_each_scored_and_the_tuned_variant_is_the_preferred_seeds(tmp_path: Path) -> None:
+    """Two tuning seeds of two controllers, in this process: both studies run, both picks are scored on the test set."""
+    spec = {
+        "seed": 4,
+        "controllers": ["pd-gravity", "computed-torque"],
+        "reference": "oracle",
+        "trials": 3,
+        "train": 1,
+        "validation": 1,
+        "test": 2,
+        "tuning_seeds": 2,
+        "settle_time": 0.1,
+        "moves": {"max_step": 0.3, "td": {"uniform": [0.1, 0.15]}},
+    }
+    backend = SerialBackend()
+    result = run_benchmark(spec, tmp_path, backend=backend, figures=False)
+    # per tuned controller: 2 seeds × 3 trials × 1 task, 1 × (defaults + 2 seeds × 2), 2 test tasks × (1 + 2)
+    assert backend.ran == {"pd-gravity": 17, "computed-torque": 17, "oracle": 2} and result.computed == 36
+    entry = result.results["robots"]["planar_elbow"]
+    scores = {s["task"]: s["ratios"] for s in entry["scores"]}
+    for name, tuning in entry["tuning"].items():
+        first, second = tuning["studies"]
+        assert first["params"][0] == second["params"][0] and first["params"][1] != second["params"][1]
+        assert set(tuning["test_by_seed"]) == {"0", "1"}
+        values = sorted(tuning["test_by_seed"].values())
+        assert tuning["spread"] == {"min": values[0], "median": pytest.approx(sum(values) / 2), "max": values[1]}
+        picks = tuning["validation"]["picks"]
+        preferred = min(
+            (
+                c
+                for c in tuning["validation"]["candidates"]
+                if c["seed"] is not None and c["trial"] == picks[str(c["seed"])]
+            ),
+            key=lambda c: c["validation"],
+        )
+        assert tuning["seed"] == preferred["seed"]
+        variant = [scores[task][f"tuned/{name}"] for task in sorted(scores)]
+        if tuning["adopted"]:  # the tuned variant's test rows are the preferred seed's pick's
+            assert math.exp(sum(math.log(v) for v in variant) / 2) == pytest.approx(
+                tuning["test_by_seed"][str(preferred["seed"])]
+            )
+        else:
+            assert variant == [scores[task][f"defaults/{name}"] for task in sorted(scores)]

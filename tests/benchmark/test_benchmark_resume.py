@@ -6,17 +6,17 @@ one the jobs see (the process pool's workers would import the package afresh).
 
 from __future__ import annotations
 
-import collections
 import json
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+from sweep_helpers import SerialBackend
 
 from elbowsat.benchmark import run_benchmark
 from elbowsat.benchmark.sweeps import DEFAULTS_KEY
-from elbowsat.sweep import Backend, Job, JobOutcome, run_job
+from elbowsat.sweep import Backend, Job, JobOutcome
 
 SPEC = {
     "seed": 11,
@@ -30,20 +30,6 @@ SPEC = {
     "settle_time": 0.1,
     "moves": {"max_step": 0.3, "td": {"uniform": [0.1, 0.15]}},
 }
-
-
-class SerialBackend(Backend):
-    """Runs each job in this process, one after the other, and counts the jobs of each controller."""
-
-    description = "serial, in the test's process"
-
-    def __init__(self) -> None:
-        self.ran: collections.Counter[str] = collections.Counter()
-
-    def run(self, jobs: Iterable[Job], runs_dir: str | None, live: Any = None) -> Iterator[JobOutcome]:
-        for job in jobs:
-            self.ran[job.controller] += 1
-            yield run_job(job, runs_dir)
 
 
 @pytest.mark.slow
