@@ -1,45 +1,37 @@
 """The benchmark checks itself (issue 28, item 4): an A/A comparison names no winner, a planted gap names the right one.
 
 Both are real benchmark runs (:func:`elbowsat.benchmark.run_benchmark`) of a tiny spec on the planar
-elbow: short moves, 8 held-out tasks, the oracle as the reference (no Crocoddyl), one tuning trial
-(trial 0 is the shipped defaults, so both controllers of a pair run at the same gains). The second
-controller of each pair is a test-only subclass of ``pd-gravity`` registered in ``CONTROLLERS`` for
-the test's duration. A process pool's workers would not know it (they import a fresh
-``elbowsat.controllers``), so these runs use :class:`SerialBackend`, which runs each job in this
-process; the pool itself is tested in tests/sweep/.
+elbow: short moves, 8 held-out tasks, the oracle as the reference (no Crocoddyl), and a real tuning
+of 6 trials (the defaults, three random draws, two of TPE) on 2 training tasks, chosen on 2
+validation tasks. The tuner draws the same trials for every controller (common random numbers,
+:func:`elbowsat.benchmark.tuning._seed`), so a renamed copy is tuned to the same gains and the
+verdict is the controllers', not the tuner's draw. The second controller of each pair is a
+test-only subclass of ``pd-gravity`` registered in ``CONTROLLERS`` for the test's duration. A
+process pool's workers would not know it (they import a fresh ``elbowsat.controllers``), so these
+runs use ``sweep_helpers.SerialBackend``, which runs each job in this process; the pool itself is
+tested in tests/sweep/.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 from numpy.typing import NDArray
+from sweep_helpers import SerialBackend
 
 from elbowsat.benchmark import run_benchmark
 from elbowsat.benchmark.report import verdict
 from elbowsat.controllers import CONTROLLERS
 from elbowsat.controllers.pd_gravity import PDGravityController
-from elbowsat.sweep import Backend, Job, JobOutcome, Live, run_job
 
 #: The handicapped copy delivers this share of its torque: a weaker actuator it does not know about.
 TORQUE_SCALE = 0.8
 #: Tasks per cell: 2/2⁸ ≈ 0.008, so one comparison can be shown at α = 0.05.
 TEST_TASKS = 8
-
-
-class SerialBackend(Backend):
-    """Runs each job in this process, one after the other (so a controller registered here is known)."""
-
-    description = "serial, in the test process"
-
-    def run(self, jobs: Iterable[Job], runs_dir: str | None, live: Live | None = None) -> Iterator[JobOutcome]:
-        for job in jobs:
-            yield run_job(job, runs_dir)
 
 
 class RenamedCopy(PDGravityController):
@@ -66,8 +58,9 @@ def _run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, other: type[PDGravityC
         "robots": ["planar_elbow"],
         "controllers": ["pd-gravity", other.name],
         "reference": "oracle",
-        "trials": 1,
-        "train": 1,
+        "trials": 6,
+        "train": 2,
+        "validation": 2,
         "test": TEST_TASKS,
         "settle_time": 0.2,
         "moves": {"max_step": 0.5, "td": {"uniform": [0.3, 0.5]}},
@@ -87,7 +80,10 @@ def test_a_controller_against_a_renamed_copy_of_itself_is_level(
 ) -> None:
     run = _run(tmp_path, monkeypatch, RenamedCopy)
     entry = run["results"]["robots"]["planar_elbow"]
-    # the truth is "no difference": the same law at the same gains, task by task
+    # the truth is "no difference": the same law, tuned on the same draws to the same gains, task by task
+    tuning = entry["tuning"]
+    assert tuning["pd-gravity"]["values"] == tuning[RenamedCopy.name]["values"]
+    assert tuning["pd-gravity"]["gains"] == tuning[RenamedCopy.name]["gains"]
     assert np.array_equal(_tuned(entry["scores"], "pd-gravity"), _tuned(entry["scores"], RenamedCopy.name))
     for regime, summary in entry["summary"].items():
         if not summary["tasks"]:
