@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from elbowsat.controllers.sampling import GAMMA, LAMBDA
+from elbowsat.controllers.sampling import GAMMA, LAMBDA_BINDING, LAMBDA_FREE
 from studies.saturation.config import (
     ARM_CONTROLLERS,
     ARM_DURATION,
@@ -21,7 +21,8 @@ def section_arms(arms: dict[tuple, dict]) -> list[str]:
     lines = ["### 6. UR5 and Panda", ""]
     lines += [
         f"The shipped `ur5_binding` and `panda_binding` scenarios (unknown payload at the tool, Ψ ≠ I, w̄ = 0.01 N·m, "
-        f"seed 0, default gains: Λ = {LAMBDA:g} I, Γ = {GAMMA:g} I, K from the sampling rule) with t_d, the bounds "
+        f"seed 0, default gains: Λ from each move's torque demand, {LAMBDA_BINDING:g}–{LAMBDA_FREE:g} s⁻¹, "
+        f"Γ = {GAMMA:g} I, K from the sampling rule) with t_d, the bounds "
         "(× the shipped ū) and the payload varied, "
         f"{ARM_DURATION:g} s runs. Hold = max_i |G_i(q_f)| / (ψ_i ū_i) on the true plant with the payload: "
         "above 1 no controller can hold the final pose. RMS ‖p‖ [rad]; ratio against the better of "
