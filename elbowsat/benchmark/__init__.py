@@ -4,7 +4,7 @@ From the command line, ``elbowsat benchmark SPEC.toml --out DIR``; from Python::
 
     from elbowsat.benchmark import load_benchmark, run_benchmark
 
-    result = run_benchmark("examples/benchmark_small.toml", "runs/benchmark", workers=2)
+    result = run_benchmark("examples/benchmark.toml", "runs/benchmark", workers=2)
     print(result.report.read_text())
 
 The modules, one concept each: :mod:`~elbowsat.benchmark.spec` (the file, docs/benchmark-spec.md),

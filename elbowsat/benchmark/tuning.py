@@ -24,9 +24,10 @@ Trial 0 of every study is the controller's shipped defaults
 (:meth:`~elbowsat.controllers.tunable.Tunable.start`, clipped into the range), so that tuning
 starts where a user would. Trial n ≥ 1's sampler is a TPE sampler seeded from the benchmark's seed,
 the robot, the tuning seed and n (not the controller: every controller draws from the same stream),
-built afresh for that trial: the suggestions depend only on the seeds and the trials before. A trial left running by an interrupt is finished with the
-parameters it was given. The objective is :func:`~elbowsat.benchmark.objective.geometric_mean` of
-:func:`~elbowsat.benchmark.objective.task_cost` over the training tasks.
+built afresh for that trial: the suggestions depend only on the seeds and the trials before. A trial
+left running by an interrupt is finished with the parameters it was given. The objective is
+:func:`~elbowsat.benchmark.objective.geometric_mean` of :func:`~elbowsat.benchmark.objective.task_cost`
+over the training tasks.
 """
 
 from __future__ import annotations

@@ -89,6 +89,6 @@ def random_chain_urdf(seed: int, joints: tuple[int, int] = (3, 8)) -> str:
     axes = [("0 1 0", "1 0 0", "0 0 1")[int(k)] for k in rng.integers(0, 3, n)]
     axes[0] = "0 0 1"
     name = f"random_chain_{seed}"
-    unbounded = chain_urdf(masses, lengths, axes, [1000.0] * n, name)
+    unbounded = chain_urdf(masses.tolist(), lengths.tolist(), axes, [1000.0] * n, name)
     efforts = 2.0 * _gravity_bound(unbounded, seed) + 0.5
-    return chain_urdf(masses, lengths, axes, efforts.tolist(), name)
+    return chain_urdf(masses.tolist(), lengths.tolist(), axes, efforts.tolist(), name)
