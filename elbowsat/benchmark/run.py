@@ -153,7 +153,8 @@ def _plan(spec: BenchmarkSpec, robot: str, scored: list[str]) -> _Plan:
                 settings[name] = Scenario.from_dict(base, controller=name).build().controller.describe()
         except ElbowsatError as exc:
             raise BenchmarkError(f"{name} on {robot}: {exc}") from exc
-    fingerprints = {name: defaults_fingerprint(name, described) for name, described in settings.items()}
+    dt = float(base["dt"])
+    fingerprints = {name: defaults_fingerprint(name, described, dt) for name, described in settings.items()}
     searched = []
     for name in spec.tuned:
         tunables = spec.tunables(name)

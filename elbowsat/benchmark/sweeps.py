@@ -1,13 +1,13 @@
 """How the benchmark runs its sweeps: each job identified by its controller's resolved defaults, stale rows reused.
 
-A job's id (:func:`elbowsat.sweep.spec.job_id`) covers its scenario and its ``[controller]`` keys,
-not what the controller does with the keys left out: a default changed in the code would keep the
-id, and a resumed benchmark would reuse a row computed with the old default. So every sweep of the
-benchmark gives each of its controllers one more ``[controller]`` key, :data:`DEFAULTS_KEY`, the
-fingerprint of that controller's resolved defaults on the robot (:func:`defaults_fingerprint`: its
-``describe()`` at the defaults on the robot's base scenario, with the versions of elbowsat,
-Pinocchio and NumPy). The controller does not take the key (it is none of its options, and a sweep
-gives each controller only the keys it knows), but the job's id includes it.
+A job's id (:func:`elbowsat.sweep.spec.job_id`) covers its scenario and its ``[controller]`` keys, not
+what the controller does with the keys left out: a default changed in the code would keep the id, and
+a resumed benchmark would reuse a row computed with the old default. So every sweep of the benchmark
+gives each of its controllers one more ``[controller]`` key, :data:`DEFAULTS_KEY`, the fingerprint of
+that controller's resolved defaults on the robot (:func:`defaults_fingerprint`: its ``describe()`` at
+the defaults on the robot's base scenario, the default rule's Λ over a grid of move demands, and the
+versions of elbowsat, Pinocchio and NumPy). The controller does not take the key (it is none of its
+options, and a sweep gives each controller only the keys it knows), but the job's id includes it.
 
 A changed default thus changes the ids of that controller's jobs, and the fingerprint of every sweep
 it is in. :class:`Sweeper` runs each sweep of the benchmark: where a folder holds another sweep, it
@@ -51,19 +51,34 @@ def _plain(value: Any) -> Any:
     return str(value)
 
 
-def defaults_fingerprint(controller: str, settings: Mapping[str, Any]) -> str:
+#: Move demands d (peak torque over ū) at which the fingerprint takes the default rule's Λ.
+DEMAND_PROBES = (0.25, 0.5, 1.0, 1.25, 1.5, 2.0, 3.0, 5.0)
+
+
+def defaults_fingerprint(controller: str, settings: Mapping[str, Any], dt: float = 0.001) -> str:
     """The identity of a controller's resolved defaults on one robot (16 hex digits).
+
+    The default rule's Λ is the one default that depends on the task (on its move's torque demand,
+    :func:`elbowsat.controllers.sampling.motion_lambda`), which the base scenario's ``describe()``
+    shows at one demand only: the fingerprint also takes it at :data:`DEMAND_PROBES`, so that a
+    change of that rule changes the fingerprint of every controller that takes ``Lambda``.
 
     Args:
         controller: The controller's name.
         settings: Its ``describe()`` built at the defaults on the robot's base scenario.
+        dt: The base scenario's control period in s.
     """
+    from elbowsat.controllers import CONTROLLERS
+    from elbowsat.controllers.sampling import motion_lambda
+
     current = versions()
-    content = {
+    content: dict[str, Any] = {
         "controller": controller,
         "settings": settings,
         "versions": {name: current[name] for name in RESUME_VERSIONS if name in current},
     }
+    if controller in CONTROLLERS and "Lambda" in CONTROLLERS[controller].options:
+        content["motion_lambda"] = [motion_lambda(d, dt) for d in DEMAND_PROBES]
     text = json.dumps(content, sort_keys=True, default=_plain)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

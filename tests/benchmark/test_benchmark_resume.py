@@ -109,3 +109,18 @@ def test_a_sweep_whose_identity_changed_gives_back_its_rows_by_id_also_after_an_
 
 def _values(rows: list[dict[str, Any]], controller: str) -> list[tuple[str, float]]:
     return sorted((r["case"], r["rms_tracking_error"]) for r in rows if r["controller"] == controller)
+
+
+def test_a_change_of_the_lambda_rule_changes_the_fingerprint_of_the_controllers_that_take_lambda(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Λ depends on each task's move, not on the base scenario alone: the fingerprint probes the rule's demands."""
+    from elbowsat.benchmark.sweeps import defaults_fingerprint
+    from elbowsat.controllers import sampling
+
+    settings = {"gains": {"Lambda": 5.0}}  # the base scenario's describe() need not change
+    before = {name: defaults_fingerprint(name, settings) for name in ("proposed", "pid-antiwindup")}
+    monkeypatch.setattr(sampling, "LAMBDA_FREE", 20.0)
+    after = {name: defaults_fingerprint(name, settings) for name in ("proposed", "pid-antiwindup")}
+    assert after["proposed"] != before["proposed"]
+    assert after["pid-antiwindup"] == before["pid-antiwindup"]  # it takes no Lambda
