@@ -174,7 +174,7 @@ class GainScales(NamedTuple):
 def gain_scales(
     model: pin.Model,
     regressor: Regressor | None = None,
-    samples: int = INERTIA_SAMPLES,
+    samples: int | None = None,
     adaptation_samples: int = SAMPLES,
 ) -> GainScales:
     """The effective inertias of ``model`` and its regressor's scale, over deterministic Halton states.
@@ -187,13 +187,14 @@ def gain_scales(
     Args:
         model: Pinocchio model (the URDF's parameters: the controller's prior).
         regressor: The controller's regressor; None skips the adaptation scale.
-        samples: Number of configurations for D⁻¹ and the effective inertias.
+        samples: Number of configurations for D⁻¹ and the effective inertias; None: :data:`INERTIA_SAMPLES`.
         adaptation_samples: Number of states for the regressor's scale, at most ``samples``.
 
     Raises:
         InvalidGainError: If D(q) is singular at a sampled configuration (a joint that carries no
             inertia), naming the joint.
     """
+    samples = INERTIA_SAMPLES if samples is None else samples
     inertias = effective_inertias(model, samples)
     nv = model.nv
     Ys = []
