@@ -231,9 +231,7 @@ def caveats(results: Mapping[str, Any]) -> list[str]:
         f" and with n tasks a resample is one of at most C(2n − 1, n) multisets ({math.comb(2 * n - 1, n)} for"
         f" n = {n}). Where the n paired differences all have one sign, every resample has that sign and the interval"
         " excludes 1 at any level, however few the tasks: the reason a winner also needs the exact test.",
-        f"- **Tuning has its own spread.** Each tuned controller was tuned once per robot: one run of {spec['trials']}"
-        f" trials seeded from the seed {spec['seed']}. Another seed gives other gains; the differences between tuned"
-        " controllers include that spread, which none of these intervals (over the test tasks) contains.",
+        _spread_caveat(spec),
         f"- **Winner and level.** A cell names a winner only where the controller with the lowest geometric mean is"
         f" shown better than every other buildable controller: Holm's step-down over those comparisons at"
         f" α = {_g(alpha)}, each step needing both the Wilcoxon p at or below its level and the paired bootstrap"
@@ -241,6 +239,29 @@ def caveats(results: Mapping[str, Any]) -> list[str]:
         " not shown worse than it by the same test. Level does not mean equal: these tasks do not tell them apart.",
     ]
     return lines
+
+
+def _spread_caveat(spec: Mapping[str, Any]) -> str:
+    """The caveat on tuning's own spread, from the number of tuning seeds each robot had."""
+    seeds = spec.get("tuning_seeds", 1)
+    per_robot = seeds if isinstance(seeds, Mapping) else {robot: seeds for robot in spec["robots"]}
+    once = [robot for robot, count in per_robot.items() if count <= 1]
+    several = [f"{robot} {count} times" for robot, count in per_robot.items() if count > 1]
+    told = []
+    if once:
+        told.append(
+            f"once on {', '.join(once)} (one run of {spec['trials']} trials seeded from the seed {spec['seed']})"
+        )
+    if several:
+        told.append(
+            f"on {', '.join(several)}, with as many tuning seeds (the spread across them is in each robot's part)"
+        )
+    return (
+        f"- **Tuning has its own spread.** Each tuned controller was tuned {'; and '.join(told)}. Another tuning"
+        " seed gives other gains; the differences between tuned controllers include that spread, which none of"
+        " these intervals (over the test tasks) contains: where a robot was tuned once, a verdict between tuned"
+        " controllers holds for these tuned gains, not for the controllers' best."
+    )
 
 
 def render_report(results: Mapping[str, Any], figures: Mapping[str, list[str]] | None = None) -> str:

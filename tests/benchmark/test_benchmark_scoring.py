@@ -163,3 +163,13 @@ def test_the_optimum_is_solved_once_per_task_and_read_back_on_a_rerun(tmp_path: 
     assert again.results["robots"]["planar_elbow"]["scores"] == scores
     rows = headline(again.results)[2:]
     assert rows and all(row.startswith("| planar_elbow | ") for row in rows)
+
+
+def test_the_tuning_spread_caveat_says_how_many_times_each_robot_was_tuned():
+    from elbowsat.benchmark.report import _spread_caveat
+
+    spec = {"robots": ["planar_elbow", "ur5"], "trials": 48, "seed": 7, "tuning_seeds": {"planar_elbow": 3, "ur5": 1}}
+    text = _spread_caveat(spec)
+    assert "once on ur5 (one run of 48 trials seeded from the seed 7)" in text
+    assert "on planar_elbow 3 times, with as many tuning seeds" in text
+    assert "tuned once on" not in _spread_caveat({**spec, "tuning_seeds": {"planar_elbow": 3, "ur5": 3}})
