@@ -271,12 +271,14 @@ class ResultTable:
 
 
 def parse_line(line: bytes, columns: Sequence[str] | None) -> list[str] | None:
-    """The cells of one line of the table, or None if it is not one well-formed row.
+    r"""The cells of one line of the table, or None if it is not one well-formed row.
 
-    Strict: UTF-8 with no NUL byte, one CSV record with no stray quote, and with ``columns``, one
-    cell per column, a job id, a controller and a status, and every cell parsing as its column's value.
+    Strict: UTF-8 with no NUL byte and no carriage return (the table ends its rows with ``\n`` and no
+    cell holds a line break, so a ``\r`` is damage, and one that other readers would take as a line
+    end), one CSV record with no stray quote, and with ``columns``, one cell per column, a job id, a
+    controller and a status, and every cell parsing as its column's value.
     """
-    if b"\0" in line or not line.endswith(b"\n"):
+    if b"\0" in line or b"\r" in line or not line.endswith(b"\n"):
         return None
     try:
         records = list(csv.reader([line.decode("utf-8")], strict=True))

@@ -63,6 +63,10 @@ DAMAGES = {
     "damaged_header": lambda lines: [lines[0][:4] + b"\0" + lines[0][4:], *lines[1:]],
     "renamed_column": lambda lines: [lines[0].replace(b"job_id", b"job_ie", 1), *lines[1:]],
     "garbage_line": lambda lines: [*lines[:3], b"\x00\x01garbage,,\n", *lines[3:]],
+    # a digit inside a quoted cell turned into a carriage return (a flip hypothesis found: "1" ^ "<" = "\r")
+    "carriage_return_in_a_cell": _middle(
+        lambda line: line.replace(b'"[1', b'"[\r', 1) if b'"[1' in line else b"\r" + line
+    ),
 }
 
 
