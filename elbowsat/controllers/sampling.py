@@ -49,18 +49,18 @@ model (d ≤ 1: the bounds allow the motion, as the controller sees it),
         \mathrm{clip}\big(30\,\mathrm{s^{-1}} / \max(1, d)^3,\ 5\,\mathrm{s^{-1}},\ 30\,\mathrm{s^{-1}}\big)\Big),
 
 and 5 s⁻¹ where the motion is not known (a controller built without a scenario). A steep surface
-tracks a motion the bounds allow more tightly; once the bounds bind for long, it asks for a
-velocity Λ‖p‖ the saturated arm cannot brake from, and overshoots. Measured with ``proposed``
-(CHANGELOG, issue 28): on the binding elbow family of docs/peers-study.md, Λ = 25 everywhere
-cost 2–3 × at ψ = 1.3 against Λ = 5; on the benchmark's held-out moves, Λ = 5 everywhere cost
-2–4 × on free moves. The demand rule keeps both. The free value, 30 s⁻¹, is a compromise inside
-the margin: on Panda with its unknown 2 kg payload (whose moves bind only on the true plant, which
-d does not see), a fast move (t_d = 0.4 s) keeps a joint saturated for most of the run from Λ = 30
-on (not at 25), and Λ of 40–50 s⁻¹ cost the shipped ``panda_binding`` 5–10 ×; below 30 the
+tracks a motion the bounds allow more tightly; once the bounds bind for long, it asks for a velocity
+Λ‖p‖ the saturated arm cannot brake from, and overshoots. Measured with ``proposed`` (CHANGELOG,
+issue 28): on the binding elbow family of docs/peers-study.md, Λ = 25 everywhere cost 2–3 × at ψ =
+1.3 against Λ = 5; on the benchmark's held-out moves, Λ = 5 everywhere cost 2–4 × on free moves. The
+demand rule keeps both. The free value, 30 s⁻¹, is a compromise inside the margin: on Panda with its
+unknown 2 kg payload (whose moves bind only on the true plant, which d does not see), a fast move
+(t_d = 0.4 s) keeps a joint saturated for most of the run from Λ = 30 on (not at 25), and Λ of 40–50
+s⁻¹ cost the shipped ``panda_binding`` 5–10 × (measured with the coupled bound at 0.5); below 30 the
 benchmark's free moves lose 5–25 %. The aim of K (500 s⁻¹, before the coupled bound) comes from
 ``elbowsat benchmark``'s tuning of the sliding-mode laws on training moves (docs/benchmark.md);
-:meth:`AdaptiveSaturatedGains.paper` keeps the paper's gains, and on Panda and UR5 the rule keeps
-Γ = 3.
+:meth:`AdaptiveSaturatedGains.paper` keeps the paper's gains, and on Panda and UR5 the rule keeps Γ
+= 3.
 """
 
 from __future__ import annotations
