@@ -331,6 +331,7 @@ def test_importing_the_benchmark_imports_neither_matplotlib_nor_optuna() -> None
     assert done.stdout.strip() == "[]"
 
 
+@pytest.mark.mpc  # the shipped specs score mpc and the optimum: loading them needs Crocoddyl
 @pytest.mark.parametrize("name", ["benchmark.toml", "benchmark_dask.toml"])
 def test_the_shipped_specs_meet_the_budget_that_converges_and_generalizes(name: str) -> None:
     """At least 48 trials on 16 training tasks, a validation set, 32 test tasks per regime, 3 tuning seeds somewhere."""
