@@ -127,7 +127,7 @@ def test_random_serial_chains_settle_on_the_defaults(tmp_path, seed):
 
 #: Chains of ``random_chain_urdf`` (light wrists, masses over two decades) that did not settle or ran away
 #: under issue 20's rule (the coupled bound at 1 over 64 configurations, Λ = 25), and two that did.
-LIGHT_WRIST_SEEDS = [1009, 1011, 1012, 1014, 1017, 1020, 1000, 1001]
+LIGHT_WRIST_SEEDS = [1009, 1011, 1012, 1014, 1019, 1020, 1000, 1001]
 
 
 @pytest.mark.slow
